@@ -1,0 +1,171 @@
+"""Planner and controller parameters (``Params``), the paper's profiles, validation.
+
+``Params`` holds float arrays only: it is what a sweep vmaps over and what optax
+updates. Integer-valued quantities (the history lengths ``h`` and ``m``, in
+control steps) are stored as floats and rounded where they index a buffer, so a
+whole population of parameter sets is one pytree with a leading batch axis.
+
+Defaults are the paper's values (Kato et al. 2022, Sec. III-IV; ../shared/FACTS.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_explorer import struct
+
+
+class ParamsError(ValueError):
+  """A parameter value that the method cannot run with."""
+
+
+@struct.dataclass
+class Params:
+  """Gains, thresholds, speeds and sensing of one explorer (all float scalars).
+
+  Attributes:
+    k_max: stiffness along the motion vector, N/m (Eq. 11, Sigma_k[0]).
+    k_min: stiffness across the motion vector, N/m (Eq. 11, Sigma_k[1:]).
+    zeta: damping ratio, d = 2 zeta sqrt(k) (Eq. 12).
+    k_rot: rotational stiffness holding the peg vertical, N m/rad.
+    zeta_rot: rotational damping ratio (d_rot = 2 zeta_rot sqrt(k_rot)).
+    k_null: null-space posture stiffness, N m/rad (tau_st of Eq. 2).
+    f_low: F_th_low of Algorithm 1, N.
+    f_high: F_th_high of Algorithm 1, N.
+    f_abort: force above which the FSM enters Error and aborts, N.
+    r_th: stuck radius R_th of Eq. 18, m.
+    h: stuck window h of Eq. 18, control steps (1 kHz: 500 = 500 ms).
+    m: trend window m of Algorithm 2, control steps.
+    v_explore: v_constE of Algorithm 1, m/s.
+    v_bounce: v_constB of Algorithm 2, m/s.
+    noise_std: white noise on each sensed joint torque, N m (N for the floating peg).
+    filter_hz: cut-off of the first-order low-pass on the force estimate, Hz.
+    pinv_damping: damping lambda of pinv(J^T) = J (J^T J + lambda^2 I)^-1, -.
+  """
+
+  k_max: Any = 1000.0
+  k_min: Any = 300.0
+  zeta: Any = 1.0
+  k_rot: Any = 30.0
+  zeta_rot: Any = 1.0
+  k_null: Any = 5.0
+  f_low: Any = 5.0
+  f_high: Any = 7.0
+  f_abort: Any = 60.0
+  r_th: Any = 0.001
+  h: Any = 500.0
+  m: Any = 2000.0
+  v_explore: Any = 0.04
+  v_bounce: Any = 0.05
+  noise_std: Any = 0.0
+  filter_hz: Any = 50.0
+  pinv_damping: Any = 0.01
+
+
+FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
+
+PROFILES: dict[str, dict[str, float]] = {
+    "high": {"k_max": 1000.0, "k_min": 1000.0},
+    "low": {"k_max": 300.0, "k_min": 300.0},
+    "self-tuning": {"k_max": 1000.0, "k_min": 300.0},
+}
+"""The paper's three impedance profiles (Sec. IV-B): constant high, constant low, self-tuning."""
+
+
+def make(profile: str | None = None, **overrides: float) -> Params:
+  """Returns validated ``Params`` with float32 leaves: paper defaults, a profile, overrides.
+
+  Raises:
+    ParamsError: unknown profile or field, or values the method cannot run with.
+  """
+  values: dict[str, float] = {}
+  if profile is not None:
+    if profile not in PROFILES:
+      raise ParamsError(
+          f"profile: unknown profile {profile!r} (choose from {', '.join(PROFILES)})")
+    values.update(PROFILES[profile])
+  for name, value in overrides.items():
+    if name not in FIELDS:
+      raise ParamsError(f"{name}: unknown parameter (known: {', '.join(FIELDS)})")
+    values[name] = value
+  params = Params(**{k: float(v) for k, v in values.items()})
+  validate(params)
+  return as_arrays(params)
+
+
+def from_mapping(mapping: Mapping[str, Any], where: str = "params") -> Params:
+  """``make`` from a mapping (a TOML table); an optional key ``profile`` picks the base."""
+  mapping = dict(mapping)
+  profile = mapping.pop("profile", None)
+  try:
+    return make(profile, **mapping)
+  except (TypeError, ValueError) as err:
+    raise ParamsError(f"{where}.{err}") from None
+
+
+def as_arrays(params: Params) -> Params:
+  """Every leaf as a float32 jax array (scalars stay scalars, batches stay batches)."""
+  return Params(**{k: jnp.asarray(getattr(params, k), jnp.float32) for k in FIELDS})
+
+
+def to_dict(params: Params) -> dict[str, float]:
+  """Plain floats of an unbatched ``Params``, for JSON and TOML."""
+  return {k: float(np.asarray(getattr(params, k))) for k in FIELDS}
+
+
+def validate(params: Params) -> None:
+  """Checks physical and ordering constraints on concrete (possibly batched) values.
+
+  Raises:
+    ParamsError: naming the first offending field, e.g. ``k_min: 1200 > k_max 1000``.
+  """
+  v = {k: np.asarray(getattr(params, k), np.float64) for k in FIELDS}
+  for name, arr in v.items():
+    if not np.all(np.isfinite(arr)):
+      raise ParamsError(f"{name}: must be finite, got {arr}")
+  positive = ("k_max", "k_min", "zeta", "k_rot", "zeta_rot", "f_low", "f_high",
+              "f_abort", "r_th", "h", "m", "v_explore", "v_bounce", "filter_hz")
+  for name in positive:
+    bad = v[name] <= 0
+    if np.any(bad):
+      raise ParamsError(f"{name}: must be > 0, got {_first(v[name], bad)}")
+  for name in ("k_null", "noise_std", "pinv_damping"):
+    bad = v[name] < 0
+    if np.any(bad):
+      raise ParamsError(f"{name}: must be >= 0, got {_first(v[name], bad)}")
+  _ordered(v, "k_min", "k_max", strict=False)
+  _ordered(v, "f_low", "f_high", strict=True)
+  _ordered(v, "f_high", "f_abort", strict=True)
+  for name in ("h", "m"):
+    bad = (v[name] < 1) | (v[name] > MAX_HISTORY)
+    if np.any(bad):
+      raise ParamsError(
+          f"{name}: must be in [1, {MAX_HISTORY}] control steps, got {_first(v[name], bad)}")
+
+
+MAX_HISTORY = 4000
+"""Length of the position ring buffer, control steps: bounds h and m (4 s at 1 kHz)."""
+
+
+def _first(arr: np.ndarray, bad: np.ndarray) -> float:
+  return float(np.broadcast_to(arr, bad.shape)[bad].flat[0])
+
+
+def _ordered(v: dict[str, np.ndarray], lo: str, hi: str, strict: bool) -> None:
+  bad = v[lo] >= v[hi] if strict else v[lo] > v[hi]
+  if np.any(bad):
+    a = _first(v[lo], np.broadcast_to(bad, np.broadcast(v[lo], v[hi]).shape))
+    b = _first(v[hi], np.broadcast_to(bad, np.broadcast(v[lo], v[hi]).shape))
+    rel = ">=" if strict else ">"
+    raise ParamsError(f"{lo}: {a:g} {rel} {hi} {b:g} (need {lo} {'<' if strict else '<='} {hi})")
+
+
+def dt_alpha(filter_hz: Any, dt: float) -> Any:
+  """Smoothing factor of a first-order low-pass at ``filter_hz`` sampled every ``dt`` s."""
+  tau = 1.0 / (2.0 * math.pi * filter_hz)
+  return dt / (dt + tau)

@@ -1,0 +1,208 @@
+"""Closed-loop rollout: sensing -> planner FSM -> self-tuning impedance -> torques -> MJX step.
+
+One control step at 1 kHz (Sec. IV-A) for one instance is ``control_step``; a batch of
+instances, each with its own maze (``scene.World``), ``Params`` and PRNG key, runs
+``vmap(control_step)`` inside ``lax.scan`` blocks. Without a trace, blocks repeat in a
+``lax.while_loop`` until every instance has an outcome or the time is up; with a trace,
+a nested scan records every ``trace_every``-th step.
+
+Timing: MJX computes the kinematics, bias forces and constraint forces of the state it
+integrates from, so the controller at step t reads the quantities of the state the last
+physics step started from: one control period (1 ms) of sensing latency, as a real
+1 kHz loop has.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from mjx_explorer import controller
+from mjx_explorer import impedance
+from mjx_explorer import metrics as metrics_lib
+from mjx_explorer import params as params_lib
+from mjx_explorer import planner as planner_lib
+from mjx_explorer import robot as robot_lib
+from mjx_explorer import scene as scene_lib
+from mjx_explorer import sensing
+from mjx_explorer import struct
+
+
+@dataclasses.dataclass(frozen=True)
+class RolloutConfig:
+  """Static rollout options (one compiled program per config).
+
+  Attributes:
+    scene: the scene (robot, wall and clutter slots).
+    duration: time limit of an episode, s; reaching it without an outcome is a timeout.
+    trace_every: record every k-th control step (0: no trace, metrics only).
+    block: control steps per scan block between the "all done?" checks.
+    planner: ``"paper"`` (the literal Algorithms 1-2 and FSM).
+  """
+
+  scene: scene_lib.SceneConfig = scene_lib.SceneConfig()
+  duration: float = 60.0
+  trace_every: int = 0
+  block: int = 500
+  planner: str = "paper"
+
+  @property
+  def dt(self) -> float:
+    return self.scene.timestep
+
+  @property
+  def n_steps(self) -> int:
+    return int(round(self.duration / self.dt))
+
+
+@struct.dataclass
+class State:
+  """Per-instance rollout state."""
+
+  d: mjx.Data
+  planner: planner_lib.PlannerState
+  basis: jax.Array      # (3, 3) self-tuning basis U (Eq. 9)
+  f_filt: jax.Array     # (3,) filtered force estimate, N
+  key: jax.Array
+  acc: metrics_lib.Accumulator
+
+
+@struct.dataclass
+class TraceRow:
+  """One recorded control step (per instance)."""
+
+  t: jax.Array         # s
+  x: jax.Array         # (3,) tcp position, m
+  x_des: jax.Array     # (2,) desired position, m
+  f_est: jax.Array     # (2,) filtered force estimate the planner saw, N
+  f_true: jax.Array    # (2,) true contact force on the peg, N
+  mode: jax.Array      # int32
+  u1: jax.Array        # (3,) principal stiffness axis (motion vector)
+
+
+def init_state(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
+               key: jax.Array) -> State:
+  """The state at t = 0 of one instance."""
+  m_i = scene_lib.with_world(m, world)
+  d = scene_lib.init_data(m_i, world)
+  d = mjx.forward(m_i, d)
+  x0 = world.x0
+  return State(
+      d=d, planner=planner_lib.init(x0[:2], world.heading), basis=impedance.initial_basis(
+          world.heading), f_filt=jnp.zeros(3), key=key, acc=metrics_lib.init(x0))
+
+
+def _past_exit(world: scene_lib.World, x: jax.Array) -> jax.Array:
+  rel = x - world.exit
+  along = rel @ world.exit_dir
+  across = jnp.abs(rel @ jnp.array([-world.exit_dir[1], world.exit_dir[0]]))
+  return (along > 0.0) & (across < 4.0 * world.exit_halfwidth)
+
+
+def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
+                 params: params_lib.Params, state: State) -> tuple[State, TraceRow]:
+  """One 1 kHz control period of one instance (pure; vmap over instances)."""
+  spec = robot_lib.get(cfg.scene.robot)
+  ids = scene_lib.ids(cfg.scene)
+  dt = cfg.dt
+  n = spec.n_dof
+  m_i = scene_lib.with_world(m, world)
+  d = state.d
+
+  # Sensing: pose, Jacobian and the force estimate from joint torques only.
+  tcp = controller.tcp_state(spec, m_i, d, ids.tcp_site, ids.peg_body)
+  key, k_noise = jax.random.split(state.key)
+  f_filt = sensing.sense(k_noise, state.f_filt, tcp.jac, sensing.tau_ext(d, n), params, dt)
+  f_true = sensing.true_contact_force(m_i, d, ids.peg_geom)
+  x = tcp.x
+
+  # Outcome of the pose reached so far; a finished instance holds its desired pose.
+  success = _past_exit(world, x[:2])
+  error = state.planner.mode == planner_lib.ERROR
+  acc = metrics_lib.update(state.acc, x[:2], state.planner.x_des, f_filt[:2], f_true[:2],
+                           state.planner.mode, success, error,
+                           state.acc.steps >= cfg.n_steps)
+
+  # Planner (Algorithms 1-2, FSM) on the planar problem.
+  planned = planner_lib.step(state.planner, x[:2], f_filt[:2], params, dt)
+  plan = jax.tree_util.tree_map(lambda a, b: jnp.where(acc.done, a, b), state.planner, planned)
+
+  # Self-tuning impedance (Eq. 9-12) along the motion vector x_d,t - x_d,t-1.
+  motion = jnp.concatenate([plan.x_des - state.planner.x_des, jnp.zeros(1)])
+  basis = impedance.motion_basis(motion, state.basis)
+  k_c, d_c = impedance.stiffness_damping(basis, params.k_max, params.k_min, params.zeta)
+  x_des = jnp.concatenate([plan.x_des, world.x0[2:]])
+  f_c = impedance.cartesian_force(k_c, d_c, x_des, x, motion / dt, tcp.v)
+
+  # Torques (Eq. 1-2) within the torque and torque-rate limits, then physics.
+  moment = controller.rotational_moment(tcp, world.rot_des, params.k_rot, params.zeta_rot)
+  tau = controller.joint_torque(spec, tcp, f_c, moment, d.qpos[:n], d.qvel[:n],
+                                world.q_null, d.qfrc_bias[:n], params.k_null)
+  tau = controller.limit_torque(spec, tau, d.ctrl[:n], dt)
+  d = mjx.step(m_i, d.replace(ctrl=d.ctrl.at[:n].set(tau)))
+
+  row = TraceRow(t=d.time, x=x, x_des=plan.x_des, f_est=f_filt[:2], f_true=f_true[:2],
+                 mode=plan.mode, u1=basis[:, 0])
+  return State(d=d, planner=plan, basis=basis, f_filt=f_filt, key=key, acc=acc), row
+
+
+def params_axes(params: params_lib.Params) -> Any:
+  """vmap axis of a ``Params``: 0 if its leaves are batched, None if one set serves all."""
+  return 0 if jnp.ndim(params.k_max) > 0 else None
+
+
+@struct.dataclass
+class Result:
+  """Final batched state and the optional trace (time-major: (T, B, ...))."""
+
+  state: State
+  trace: Any
+
+
+def rollout(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
+            params: params_lib.Params, keys: jax.Array) -> Result:
+  """Runs a batch of instances (leading axis of ``worlds`` and ``keys``); jit this.
+
+  Args:
+    cfg: static rollout config. m: the scene's MJX model (unbatched).
+    worlds: batched ``World``. params: one ``Params`` for all, or batched.
+    keys: (B, 2) PRNG keys (sensor noise).
+  """
+  p_axis = params_axes(params)
+  init = jax.vmap(init_state, in_axes=(None, None, 0, 0))(cfg, m, worlds, keys)
+  step = jax.vmap(lambda w, p, s: control_step(cfg, m, w, p, s), in_axes=(0, p_axis, 0))
+
+  def one(state, _):
+    return step(worlds, params, state)
+
+  if cfg.trace_every > 0:
+    def chunk(state, _):
+      state, rows = jax.lax.scan(one, state, None, length=cfg.trace_every)
+      return state, jax.tree_util.tree_map(lambda r: r[-1], rows)
+    n_chunks = cfg.n_steps // cfg.trace_every
+    state, trace = jax.lax.scan(chunk, init, None, length=n_chunks)
+    return Result(state=state, trace=trace)
+
+  n_blocks = -(-cfg.n_steps // cfg.block)
+
+  def block(carry):
+    i, state = carry
+    state, _ = jax.lax.scan(lambda s, _: (one(s, None)[0], None), state, None, length=cfg.block)
+    return i + 1, state
+
+  def running(carry):
+    i, state = carry
+    return (i < n_blocks) & ~jnp.all(state.acc.done)
+
+  _, state = jax.lax.while_loop(running, block, (jnp.int32(0), init))
+  return Result(state=state, trace=None)
+
+
+def metrics(cfg: RolloutConfig, result: Result) -> dict[str, np.ndarray]:
+  """Host-side per-instance metrics of a finished rollout."""
+  return metrics_lib.summarize(result.state.acc, result.state.planner.n_bounces, cfg.dt)

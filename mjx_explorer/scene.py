@@ -1,0 +1,360 @@
+"""Scenes: one robot plus one maze; batches of N scenes whose mazes differ.
+
+One MuJoCo model is built per ``SceneConfig`` with a fixed number of wall slots and
+clutter slots. A maze fills some slots; the rest are parked far below the floor, out
+of reach. The per-instance fields that collision needs (``geom_pos``, ``geom_quat``,
+``geom_size``, ``geom_rbound``, ``geom_aabb``, ``geom_friction``, ``body_pos``) are
+stacked with a leading batch axis and mapped with an ``in_axes`` tree (brax /
+mujoco_playground style), so ``vmap`` runs N different mazes in one compiled program.
+
+Only the peg collides with the maze: the peg has contype 1 / conaffinity 0, the walls
+contype 0 / conaffinity 1, the clutter (screws) 1 / 1, the arm's capsules 0 / 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from mjx_explorer import maze as maze_lib  # noqa: F401 (Geometry)
+from mjx_explorer import robot as robot_lib
+from mjx_explorer import struct
+
+PARK_Z = -5.0
+"""Height of unused wall and clutter slots, m: far out of the peg's reach."""
+
+PEG_CLEARANCE = 0.002
+"""Gap between the peg's bottom and the maze floor, m (the peg is held, it does not slide on the floor)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+  """Static (shape-defining) scene options; one compiled program per config.
+
+  Attributes:
+    robot: ``"panda"`` (the 7-DOF arm) or ``"peg"`` (the floating peg).
+    n_walls: wall slots; every maze of a batch must have at most this many walls.
+    n_clutter: clutter slots (screws: bodies on planar joints the peg can push).
+    wall_geom: ``"capsule"`` or ``"box"``: how a wall slab is drawn for collision.
+      Capsule walls collide faster with the capsule peg in MJX (docs/BENCHMARKS.md);
+      the peg's axis always spans the capsule's height, so it cannot slip over one.
+    solver_iterations: MuJoCo solver iterations (4: FACTS.md).
+    timestep: s; 0.001 is the robot's 1 kHz control loop.
+  """
+
+  robot: str = "panda"
+  n_walls: int = 40
+  n_clutter: int = 0
+  wall_geom: str = "capsule"
+  solver_iterations: int = 4
+  ls_iterations: int = 4
+  timestep: float = 0.001
+
+
+# Screws (clutter): a capsule on slide x / slide y / hinge z joints, dragged over the floor.
+SCREW_MASS = 0.01          # kg
+SCREW_DAMPING = 2.0        # N s/m: viscous drag of a screw pushed over the floor (assumption)
+SCREW_FRICTIONLOSS = 0.05  # N: dry friction of the screw on the floor (assumption)
+
+
+def mjcf(config: SceneConfig) -> str:
+  """The scene's MJCF: robot, parked wall slots and clutter slots."""
+  spec = robot_lib.get(config.robot)
+  walls = []
+  for i in range(config.n_walls):
+    if config.wall_geom == "capsule":
+      walls.append(f'<geom name="wall{i}" type="capsule" size="0.005 0.01" pos="0 0 {PARK_Z}" '
+                   f'contype="0" conaffinity="1" rgba="0.3 0.5 0.8 1"/>')
+    elif config.wall_geom == "box":
+      walls.append(f'<geom name="wall{i}" type="box" size="0.01 0.005 0.02" pos="0 0 {PARK_Z}" '
+                   f'contype="0" conaffinity="1" rgba="0.3 0.5 0.8 1"/>')
+    else:
+      raise ValueError(f"wall_geom: unknown {config.wall_geom!r} (choose capsule or box)")
+  clutter = []
+  for i in range(config.n_clutter):
+    joints = "".join(
+        f'<joint name="screw{i}_{n}" type="{t}" axis="{a}" damping="{SCREW_DAMPING}" '
+        f'frictionloss="{SCREW_FRICTIONLOSS}"/>'
+        for n, t, a in (("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("yaw", "hinge", "0 0 1")))
+    clutter.append(
+        f'<body name="screw{i}" pos="0 0 {PARK_Z}">{joints}'
+        f'<geom name="screw{i}" type="capsule" size="0.004 0.015" euler="0 90 0" mass="{SCREW_MASS}" '
+        f'contype="1" conaffinity="1" condim="3" friction="0.3 0.005 0.0001" rgba="0.6 0.6 0.6 1"/>'
+        f'</body>')
+  nl = "\n"
+  return f"""<mujoco model="mjx_explorer_{config.robot}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{config.timestep}" iterations="{config.solver_iterations}"
+          ls_iterations="{config.ls_iterations}">
+    <flag eulerdamp="disable"/>
+  </option>
+  {robot_lib.DEFAULTS_XML.format(armature=robot_lib.ARMATURE)}
+  <worldbody>
+    <light pos="0.5 0 1.5" dir="0 0 -1"/>
+    {spec.body_xml}
+    {nl.join(walls)}
+    {nl.join(clutter)}
+  </worldbody>
+  <actuator>
+    {spec.actuator_xml}
+  </actuator>
+</mujoco>"""
+
+
+@functools.lru_cache(maxsize=8)
+def model(config: SceneConfig) -> mujoco.MjModel:
+  """The MuJoCo C model of a scene config (cached)."""
+  return mujoco.MjModel.from_xml_string(mjcf(config))
+
+
+@dataclasses.dataclass(frozen=True)
+class Ids:
+  """Static indices into the scene model (hashable; safe as a jit static argument)."""
+
+  n_dof: int
+  wall_geoms: tuple[int, ...]
+  screw_bodies: tuple[int, ...]
+  screw_geoms: tuple[int, ...]
+  peg_geom: int
+  peg_body: int
+  tcp_site: int
+
+
+@functools.lru_cache(maxsize=8)
+def ids(config: SceneConfig) -> Ids:
+  mc = model(config)
+  g = lambda n: mujoco.mj_name2id(mc, mujoco.mjtObj.mjOBJ_GEOM, n)
+  b = lambda n: mujoco.mj_name2id(mc, mujoco.mjtObj.mjOBJ_BODY, n)
+  return Ids(
+      n_dof=robot_lib.get(config.robot).n_dof,
+      wall_geoms=tuple(g(f"wall{i}") for i in range(config.n_walls)),
+      screw_bodies=tuple(b(f"screw{i}") for i in range(config.n_clutter)),
+      screw_geoms=tuple(g(f"screw{i}") for i in range(config.n_clutter)),
+      peg_geom=g("peg"), peg_body=b("peg"),
+      tcp_site=mujoco.mj_name2id(mc, mujoco.mjtObj.mjOBJ_SITE, "tcp"))
+
+
+@struct.dataclass
+class World:
+  """Per-instance world: the batched model fields and what the task needs to know.
+
+  Model fields (leading axis = geoms / bodies of the whole model):
+    geom_pos, geom_quat, geom_size, geom_rbound, geom_aabb, geom_friction, body_pos.
+  Task fields:
+    qpos0: (nq,) initial joint positions (arm IK solution or peg position, screws at 0).
+    ctrl0: (nu,) initial command (gravity compensation at qpos0), N m.
+    q_null: (n_dof,) null-space posture target, rad (the initial posture).
+    x0: (3,) initial tool centre point, m. heading: (2,) unit initial direction of travel.
+    exit, exit_dir: (2,) exit point and direction; exit_halfwidth: scalar, m.
+    length: optimal exploration distance of the maze (centre line), m.
+    rot_des: (3, 3) desired peg orientation (vertical), world frame.
+  """
+
+  geom_pos: jax.Array
+  geom_quat: jax.Array
+  geom_size: jax.Array
+  geom_rbound: jax.Array
+  geom_aabb: jax.Array
+  geom_friction: jax.Array
+  body_pos: jax.Array
+  qpos0: jax.Array
+  ctrl0: jax.Array
+  q_null: jax.Array
+  x0: jax.Array
+  heading: jax.Array
+  exit: jax.Array
+  exit_dir: jax.Array
+  exit_halfwidth: jax.Array
+  length: jax.Array
+  rot_des: jax.Array
+
+
+MODEL_FIELDS = ("geom_pos", "geom_quat", "geom_size", "geom_rbound", "geom_aabb",
+                "geom_friction", "body_pos")
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+  out = np.zeros(4)
+  mujoco.mju_mulQuat(out, a, b)
+  return out
+
+
+def wall_fields(config: SceneConfig, geometry: maze_lib.Geometry) -> dict[str, np.ndarray]:
+  """Pose, size, bounding radius and local AABB of each wall slot for one maze."""
+  n = config.n_walls
+  walls = np.asarray(geometry.walls, float)
+  if len(walls) > n:
+    raise ValueError(f"n_walls: maze needs {len(walls)} wall slots, scene has {n}")
+  t, height = geometry.wall_thickness, geometry.wall_height
+  pos = np.tile([0.0, 0.0, PARK_Z], (n, 1))
+  quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+  size = np.tile([0.001, 0.001, 0.001], (n, 1))
+  for i, (x0, y0, x1, y1) in enumerate(walls):
+    half = 0.5 * math.hypot(x1 - x0, y1 - y0)
+    yaw = math.atan2(y1 - y0, x1 - x0)
+    pos[i] = [(x0 + x1) / 2, (y0 + y1) / 2, geometry.floor_z + height / 2]
+    q_yaw = np.array([math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])
+    if config.wall_geom == "capsule":
+      q_y = np.array([math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0])  # local z -> x
+      quat[i] = _quat_mul(q_yaw, q_y)
+      size[i] = [t / 2, half, 0.0]
+    else:
+      quat[i] = q_yaw
+      size[i] = [half + t / 2, t / 2, height / 2]
+  if config.wall_geom == "capsule":
+    rbound = size[:, 0] + size[:, 1]
+    aabb = np.concatenate([np.zeros((n, 3)), np.stack(
+        [size[:, 0], size[:, 0], size[:, 1] + size[:, 0]], -1)], -1)
+  else:
+    rbound = np.linalg.norm(size, axis=-1)
+    aabb = np.concatenate([np.zeros((n, 3)), size], -1)
+  return {"pos": pos, "quat": quat, "size": size, "rbound": rbound, "aabb": aabb}
+
+
+def tcp_height(geometry: maze_lib.Geometry) -> float:
+  """z of the tool centre point (peg centre) so the peg's bottom clears the floor."""
+  return geometry.floor_z + PEG_CLEARANCE + robot_lib.PEG_RADIUS + robot_lib.PEG_HALF_LENGTH
+
+
+def start_pose(geometry: maze_lib.Geometry, lateral: float = 0.0,
+               heading_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+  """Start tool centre point (3,) and heading (2,): entry shifted sideways, heading turned."""
+  e = np.asarray(geometry.entry_dir, float)
+  normal = np.array([-e[1], e[0]])
+  xy = np.asarray(geometry.entry, float) + lateral * normal
+  c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))
+  heading = np.array([c * e[0] - s * e[1], s * e[0] + c * e[1]])
+  return np.array([xy[0], xy[1], tcp_height(geometry)]), heading
+
+
+ROT_DOWN = np.diag([1.0, -1.0, -1.0])
+"""Peg pointing down (flange z = -z of the base), the Panda's flange orientation at q = 0."""
+
+
+def solve_ik(config: SceneConfig, x_target: np.ndarray, rot_target: np.ndarray = ROT_DOWN,
+             q_seed: Sequence[float] = robot_lib.Q_READY, iters: int = 200,
+             tol: float = 1e-6) -> np.ndarray:
+  """Damped least-squares IK (MuJoCo C) for the tool centre point and orientation.
+
+  Raises:
+    ValueError: the pose is not reached within the joint limits.
+  """
+  mc = model(config)
+  idx = ids(config)
+  dc = mujoco.MjData(mc)
+  q = np.array(q_seed, float)
+  lo, hi = mc.jnt_range[:7, 0], mc.jnt_range[:7, 1]
+  jacp, jacr = np.zeros((3, mc.nv)), np.zeros((3, mc.nv))
+  err = np.inf
+  for _ in range(iters):
+    dc.qpos[:7] = q
+    mujoco.mj_kinematics(mc, dc)
+    mujoco.mj_comPos(mc, dc)
+    x = dc.site_xpos[idx.tcp_site]
+    rot = dc.site_xmat[idx.tcp_site].reshape(3, 3)
+    e_rot = 0.5 * sum(np.cross(rot[:, i], rot_target[:, i]) for i in range(3))
+    e = np.concatenate([x_target - x, e_rot])
+    err = np.linalg.norm(e)
+    if err < tol:
+      break
+    mujoco.mj_jacSite(mc, dc, jacp, jacr, idx.tcp_site)
+    jac = np.concatenate([jacp[:, :7], jacr[:, :7]])
+    dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), e)
+    q = np.clip(q + dq, lo + 1e-3, hi - 1e-3)
+  if err > 1e-4:
+    raise ValueError(f"start pose: IK did not reach {np.round(x_target, 3).tolist()} "
+                     f"(residual {err:.2e}): outside the Panda's reach with the peg vertical")
+  return q
+
+
+def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float = 0.0,
+               heading_deg: float = 0.0, friction: float | None = None) -> World:
+  """The per-instance world (numpy leaves) of one maze and one start perturbation."""
+  mc = model(config)
+  idx = ids(config)
+  walls = wall_fields(config, geometry)
+  geom_pos, geom_quat = mc.geom_pos.copy(), mc.geom_quat.copy()
+  geom_size, geom_rbound = mc.geom_size.copy(), mc.geom_rbound.copy()
+  geom_aabb, geom_friction = mc.geom_aabb.copy(), mc.geom_friction.copy()
+  body_pos = mc.body_pos.copy()
+  w = list(idx.wall_geoms)
+  geom_pos[w], geom_quat[w], geom_size[w] = walls["pos"], walls["quat"], walls["size"]
+  geom_rbound[w], geom_aabb[w] = walls["rbound"], walls["aabb"]
+  if friction is not None:
+    geom_friction[idx.peg_geom, 0] = friction
+  clutter = np.asarray(geometry.clutter, float).reshape(-1, 6)
+  if len(clutter) > config.n_clutter:
+    raise ValueError(f"n_clutter: maze has {len(clutter)} clutter items, scene has "
+                     f"{config.n_clutter} slots")
+  for i, body in enumerate(idx.screw_bodies):
+    if i < len(clutter):
+      x, y, radius, half, yaw, _ = clutter[i]
+      body_pos[body] = [x, y, geometry.floor_z + radius]
+      g = idx.screw_geoms[i]
+      geom_size[g, :2] = [radius, half]
+      geom_rbound[g] = radius + half
+      geom_aabb[g, 3:] = [radius, radius, half + radius]
+      c, s = math.cos(yaw / 2), math.sin(yaw / 2)
+      geom_quat[g] = _quat_mul(np.array([c, 0, 0, s]), mc.geom_quat[g])
+  x0, heading = start_pose(geometry, lateral, heading_deg)
+  dc = mujoco.MjData(mc)
+  spec = robot_lib.get(config.robot)
+  if spec.kind == "panda":
+    q = solve_ik(config, x0)
+    dc.qpos[:7] = q
+    q_null = q
+  else:
+    dc.qpos[:3] = x0
+    q_null = np.zeros(3)
+  mujoco.mj_forward(mc, dc)
+  ctrl0 = np.clip(dc.qfrc_bias[:spec.n_dof], -np.array(spec.tau_max), np.array(spec.tau_max))
+  return World(
+      geom_pos=geom_pos, geom_quat=geom_quat, geom_size=geom_size, geom_rbound=geom_rbound,
+      geom_aabb=geom_aabb, geom_friction=geom_friction, body_pos=body_pos,
+      qpos0=dc.qpos.copy(), ctrl0=ctrl0, q_null=np.asarray(q_null, float),
+      x0=x0, heading=heading, exit=np.asarray(geometry.exit, float),
+      exit_dir=np.asarray(geometry.exit_dir, float),
+      exit_halfwidth=np.asarray(geometry.exit_halfwidth, float),
+      length=np.asarray(geometry.length, float),
+      rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy())
+
+
+def stack(worlds: Sequence[World]) -> World:
+  """A batch of worlds: every leaf gains a leading axis (float32 jax arrays)."""
+  return jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.stack(xs), jnp.float32), *worlds)
+
+
+def put_model(config: SceneConfig) -> mjx.Model:
+  """The MJX model of a scene config."""
+  return mjx.put_model(model(config))
+
+
+def with_world(m: mjx.Model, world: World) -> mjx.Model:
+  """The MJX model with one instance's (or, mapped, each instance's) maze fields."""
+  return m.replace(**{f: getattr(world, f) for f in MODEL_FIELDS})
+
+
+def model_in_axes(m: mjx.Model) -> mjx.Model:
+  """``in_axes`` tree of a batched model: axis 0 on the per-instance fields, else None."""
+  axes = jax.tree_util.tree_map(lambda _: None, m)
+  return axes.replace(**{f: 0 for f in MODEL_FIELDS})
+
+
+def batched_model(m: mjx.Model, worlds: World) -> tuple[mjx.Model, mjx.Model]:
+  """(batched model, in_axes): the model with stacked per-instance fields, brax style."""
+  return with_world(m, worlds), model_in_axes(m)
+
+
+def init_data(m: mjx.Model, world: World) -> mjx.Data:
+  """MJX data at the instance's initial state (single instance; vmap for a batch)."""
+  d = mjx.make_data(m)
+  return d.replace(qpos=world.qpos0.astype(d.qpos.dtype),
+                   ctrl=d.ctrl.at[:world.ctrl0.shape[0]].set(world.ctrl0))

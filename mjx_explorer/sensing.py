@@ -1,0 +1,65 @@
+"""External force sensing from joint torques only, as on the real robot.
+
+The planner sees ``F_ext = pinv(J^T) tau_ext`` (damped), where ``tau_ext`` is what
+the joint torque sensors measure of the environment: the generalised constraint force
+on the arm's joints (``qfrc_constraint``: contacts of the peg with the maze and
+clutter, and joint-limit reactions if a limit is hit), plus white sensor noise, then a
+first-order low-pass. The true contact force on the peg is computed separately from
+the contact solution, for evaluation only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import jax
+import jax.numpy as jnp
+from mujoco import mjx
+from mujoco.mjx._src import support as mjx_support
+
+from mjx_explorer import params as params_lib
+
+
+def tau_ext(d: mjx.Data, n_dof: int) -> jax.Array:
+  """Joint torques the environment applies to the arm (n_dof,), N m (N for the peg)."""
+  return d.qfrc_constraint[:n_dof]
+
+
+def wrench_from_torque(jac: jax.Array, tau: jax.Array, damping) -> jax.Array:
+  """F_ext = pinv(J^T) tau = (J J^T + lambda^2 I)^-1 J tau: (6,) or (3,) wrench at the tcp."""
+  n_task = jac.shape[0]
+  return jnp.linalg.solve(jac @ jac.T + damping**2 * jnp.eye(n_task), jac @ tau)
+
+
+def low_pass_alpha(filter_hz, dt: float):
+  """Smoothing factor of a first-order low-pass with cut-off ``filter_hz``, sampled at ``dt``."""
+  return dt / (dt + 1.0 / (2.0 * math.pi * filter_hz))
+
+
+def sense(key: jax.Array, f_filt: jax.Array, jac: jax.Array, tau: jax.Array,
+          params: params_lib.Params, dt: float) -> jax.Array:
+  """One sample of the filtered force estimate (3,), N: noise on tau, pinv(J^T), low-pass."""
+  noisy = tau + params.noise_std * jax.random.normal(key, tau.shape)
+  f = wrench_from_torque(jac, noisy, params.pinv_damping)[:3]
+  alpha = low_pass_alpha(params.filter_hz, dt)
+  return f_filt + alpha * (f - f_filt)
+
+
+def true_contact_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:
+  """Sum of the contact forces acting on the peg (3,), world frame, N (evaluation only)."""
+  contact = d._impl.contact
+  if contact.geom1.shape[0] == 0:
+    return jnp.zeros(3)
+  total = jnp.zeros(3)
+  for dim in sorted(set(np.asarray(contact.dim).tolist())):
+    local, idx = mjx_support.contact_force_dim(m, d, dim)
+    if idx.size == 0:
+      continue
+    world = jnp.einsum("ci,cij->cj", local[:, :3], contact.frame[idx])
+    # The contact normal points from geom1 to geom2; the force acts on geom2.
+    sign = (jnp.where(contact.geom2[idx] == peg_geom, 1.0, 0.0)
+            - jnp.where(contact.geom1[idx] == peg_geom, 1.0, 0.0))
+    total = total + jnp.sum(sign[:, None] * world, axis=0)
+  return total
