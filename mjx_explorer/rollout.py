@@ -164,43 +164,57 @@ class Result:
   trace: Any
 
 
-def rollout(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
-            params: params_lib.Params, keys: jax.Array) -> Result:
-  """Runs a batch of instances (leading axis of ``worlds`` and ``keys``); jit this.
+def init_batch(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
+               keys: jax.Array) -> State:
+  """Initial states of a batch (leading axis of ``worlds`` and ``keys``)."""
+  return jax.vmap(init_state, in_axes=(None, None, 0, 0))(cfg, m, worlds, keys)
+
+
+def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
+            params: params_lib.Params, state: State, n_steps: int) -> Result:
+  """Advances a batch by ``n_steps`` control steps (static); jit this.
+
+  Without a trace the steps run in blocks of ``cfg.block`` inside a ``while_loop`` that
+  stops early once every instance has its outcome. With ``cfg.trace_every`` = k, every
+  k-th step is recorded (``n_steps`` must be a multiple of k).
 
   Args:
     cfg: static rollout config. m: the scene's MJX model (unbatched).
     worlds: batched ``World``. params: one ``Params`` for all, or batched.
-    keys: (B, 2) PRNG keys (sensor noise).
+    state: batched ``State``.
   """
-  p_axis = params_axes(params)
-  init = jax.vmap(init_state, in_axes=(None, None, 0, 0))(cfg, m, worlds, keys)
-  step = jax.vmap(lambda w, p, s: control_step(cfg, m, w, p, s), in_axes=(0, p_axis, 0))
+  step = jax.vmap(lambda w, p, s: control_step(cfg, m, w, p, s),
+                  in_axes=(0, params_axes(params), 0))
 
-  def one(state, _):
-    return step(worlds, params, state)
+  def one(s, _):
+    return step(worlds, params, s)
 
   if cfg.trace_every > 0:
-    def chunk(state, _):
-      state, rows = jax.lax.scan(one, state, None, length=cfg.trace_every)
-      return state, jax.tree_util.tree_map(lambda r: r[-1], rows)
-    n_chunks = cfg.n_steps // cfg.trace_every
-    state, trace = jax.lax.scan(chunk, init, None, length=n_chunks)
+    def chunk(s, _):
+      s, rows = jax.lax.scan(one, s, None, length=cfg.trace_every)
+      return s, jax.tree_util.tree_map(lambda r: r[-1], rows)
+    state, trace = jax.lax.scan(chunk, state, None, length=n_steps // cfg.trace_every)
     return Result(state=state, trace=trace)
 
-  n_blocks = -(-cfg.n_steps // cfg.block)
+  n_blocks = -(-n_steps // cfg.block)
 
   def block(carry):
-    i, state = carry
-    state, _ = jax.lax.scan(lambda s, _: (one(s, None)[0], None), state, None, length=cfg.block)
-    return i + 1, state
+    i, s = carry
+    s, _ = jax.lax.scan(lambda c, _: (one(c, None)[0], None), s, None, length=cfg.block)
+    return i + 1, s
 
   def running(carry):
-    i, state = carry
-    return (i < n_blocks) & ~jnp.all(state.acc.done)
+    i, s = carry
+    return (i < n_blocks) & ~jnp.all(s.acc.done)
 
-  _, state = jax.lax.while_loop(running, block, (jnp.int32(0), init))
+  _, state = jax.lax.while_loop(running, block, (jnp.int32(0), state))
   return Result(state=state, trace=None)
+
+
+def rollout(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
+            params: params_lib.Params, keys: jax.Array) -> Result:
+  """A whole episode of a batch in one traced program (init + ``cfg.n_steps``); jit this."""
+  return advance(cfg, m, worlds, params, init_batch(cfg, m, worlds, keys), cfg.n_steps)
 
 
 def metrics(cfg: RolloutConfig, result: Result) -> dict[str, np.ndarray]:

@@ -1,0 +1,121 @@
+"""Running batches of instances: worlds from maze specs, one compiled program, progress.
+
+An ``Instance`` is one explorer in one world: a maze (shipped name, file path or
+``gen:<seed>`` for a generated maze), a start perturbation, a peg friction and the seed
+of its sensor noise. ``Runner`` owns the compiled programs of one ``RolloutConfig`` and
+runs any batch of that shape through them, in segments of simulated time so that a long
+run shows progress.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Callable, Iterable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_explorer import maze as maze_lib
+from mjx_explorer import params as params_lib
+from mjx_explorer import progress as progress_lib
+from mjx_explorer import rollout as rollout_lib
+from mjx_explorer import scene as scene_lib
+
+
+@dataclasses.dataclass(frozen=True)
+class Instance:
+  """One explorer's world. ``maze``: shipped name, path or ``gen:<seed>``."""
+
+  maze: str
+  lateral: float = 0.0      # m, start offset across the channel (+ = left)
+  heading: float = 0.0      # deg, start heading offset
+  friction: float | None = None  # peg sliding friction (None: the model's)
+  seed: int = 0             # sensor-noise PRNG seed
+
+
+@functools.lru_cache(maxsize=4096)
+def geometry(spec: str) -> maze_lib.Geometry:
+  """Geometry of a maze spec (cached): shipped name, path, or ``gen:<seed>``."""
+  if spec.startswith("gen:"):
+    return maze_lib.build(maze_lib.generate(int(spec[4:])))
+  return maze_lib.build(maze_lib.resolve(spec))
+
+
+def wall_slots(specs: Iterable[str], multiple: int = 8) -> int:
+  """Wall slots for a set of mazes: the most walls of any, rounded up to ``multiple``."""
+  most = max(len(geometry(s).walls) for s in specs)
+  return int(multiple * math.ceil(most / multiple))
+
+
+def clutter_slots(specs: Iterable[str]) -> int:
+  return max(len(geometry(s).clutter) for s in specs)
+
+
+def scene_for(instances: Sequence[Instance], robot: str = "panda", **options) -> scene_lib.SceneConfig:
+  """The smallest scene config that holds every instance's maze."""
+  mazes = {i.maze for i in instances}
+  return scene_lib.SceneConfig(robot=robot, n_walls=wall_slots(mazes),
+                               n_clutter=clutter_slots(mazes), **options)
+
+
+def worlds(config: scene_lib.SceneConfig, instances: Sequence[Instance]) -> scene_lib.World:
+  """Stacked worlds of a batch of instances."""
+  return scene_lib.stack([
+      scene_lib.make_world(config, geometry(i.maze), i.lateral, i.heading, i.friction)
+      for i in instances])
+
+
+def keys(instances: Sequence[Instance]) -> jax.Array:
+  return jnp.stack([jax.random.PRNGKey(i.seed) for i in instances])
+
+
+def stack_params(params: Sequence[params_lib.Params]) -> params_lib.Params:
+  return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *params)
+
+
+class Runner:
+  """Compiled rollout programs of one ``RolloutConfig`` (compiled once per batch size).
+
+  ``run`` advances in segments of ``segment`` s of simulated time (one jitted call each),
+  reporting progress between segments, and stops once every instance has an outcome.
+  """
+
+  def __init__(self, cfg: rollout_lib.RolloutConfig, segment: float = 5.0):
+    self.cfg = cfg
+    self.model = scene_lib.put_model(cfg.scene)
+    step_quantum = max(cfg.block, cfg.trace_every, 1)
+    seg = max(int(round(segment / cfg.dt)) // step_quantum, 1) * step_quantum
+    self.segment_steps = seg
+    self.n_segments = -(-cfg.n_steps // seg)
+    self._init = jax.jit(functools.partial(rollout_lib.init_batch, cfg))
+    self._advance = jax.jit(functools.partial(rollout_lib.advance, cfg), static_argnums=4)
+    self.traces = 0  # how many times the step program was traced (compiled)
+
+  def run(self, worlds: scene_lib.World, params: params_lib.Params, keys: jax.Array,
+          progress: bool | str = False,
+          on_segment: Callable[[int], None] | None = None) -> tuple[dict, object]:
+    """Runs a batch to the end; returns (metrics dict of numpy arrays, trace or None)."""
+    batch = keys.shape[0]
+    state = self._init(self.model, worlds, keys)
+    traces = []
+    label = progress if isinstance(progress, str) else ""
+    with progress_lib.Progress(self.n_segments * self.segment_steps * batch,
+                               label=label, enabled=bool(progress)) as bar:
+      for k in range(self.n_segments):
+        result = self._advance(self.model, worlds, params, state, self.segment_steps)
+        state = result.state
+        if result.trace is not None:
+          traces.append(jax.device_get(result.trace))
+        bar.update((k + 1) * self.segment_steps * batch)
+        if on_segment is not None:
+          on_segment(k)
+        if bool(np.all(np.asarray(state.acc.done))):
+          bar.update(self.n_segments * self.segment_steps * batch)
+          break
+    trace = None
+    if traces:
+      trace = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *traces)
+    return rollout_lib.metrics(self.cfg, rollout_lib.Result(state=state, trace=None)), trace

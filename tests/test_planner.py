@@ -1,0 +1,378 @@
+"""Tests of the interaction planner (Algorithms 1-2) and its FSM (Sec. III-C, Eq. 18)."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_explorer import params as params_lib
+from mjx_explorer import planner
+
+DT = 0.001
+HIST = 16
+# Small windows so that the FSM tests run in a few steps; thresholds are the paper's.
+P = params_lib.make("self-tuning", h=5.0, m=8.0)
+
+step = jax.jit(planner.step)
+explore = jax.jit(planner.exploration)
+
+
+def _init(x0=(0.0, 0.0), heading=(0.0, 1.0), history_len=HIST):
+  return planner.init(jnp.array(x0, jnp.float32), jnp.array(heading, jnp.float32), history_len)
+
+
+def _run(fn, state, xs, fs, params=P):
+  for x, f in zip(xs, fs):
+    state = fn(state, jnp.asarray(x, jnp.float32), jnp.asarray(f, jnp.float32), params, DT)
+  return state
+
+
+def _unit(v):
+  v = np.asarray(v, np.float64)
+  return v / np.linalg.norm(v)
+
+
+# ---------------------------------------------------------------- init and ring buffer
+
+
+def test_init():
+  s = _init((0.1, 0.2), heading=(3.0, 4.0))
+  np.testing.assert_allclose(s.direction, [0.6, 0.8], atol=1e-6)
+  np.testing.assert_allclose(s.x_des, [0.1, 0.2], atol=1e-7)
+  np.testing.assert_allclose(s.history, np.tile([0.1, 0.2], (HIST, 1)), atol=1e-7)
+  assert int(s.mode) == planner.EXPLORE and int(s.count) == 0 and int(s.n_bounces) == 0
+  assert s.history.shape == (HIST, 2)
+  assert planner.init(jnp.zeros(2), jnp.array([1.0, 0.0])).history.shape == (
+      params_lib.MAX_HISTORY, 2)
+  assert planner.MODE_NAMES[planner.BOUNCE] == "Bouncing"
+
+
+def test_past_after_wrap_around():
+  length = 8
+  s = _init((-1.0, 1.0), history_len=length)
+  xs = np.stack([np.arange(21.0), -np.arange(21.0)], axis=1).astype(np.float32)
+  for x in xs[:20]:
+    s = planner.push(s, jnp.asarray(x))
+  assert int(s.count) == 20
+  x_now = jnp.asarray(xs[20])
+  past = jax.jit(planner.past)
+  for lag in range(length + 1):
+    np.testing.assert_array_equal(past(s, x_now, lag), xs[20 - lag])
+  np.testing.assert_array_equal(past(s, x_now, 2.6), xs[17])  # float lags are rounded
+  np.testing.assert_array_equal(past(s, x_now, 50), xs[20 - length])  # clamped to the buffer
+
+
+def test_past_before_history_exists():
+  s = _init((-1.0, 1.0))
+  x_now = jnp.array([5.0, 5.0])
+  np.testing.assert_array_equal(planner.past(s, x_now, 3), [-1.0, 1.0])  # nothing pushed: x0
+  np.testing.assert_array_equal(planner.past(s, x_now, 0), [5.0, 5.0])
+  for i in range(3):
+    s = planner.push(s, jnp.array([float(i), 0.0]))
+  np.testing.assert_array_equal(planner.past(s, x_now, 2), [1.0, 0.0])
+  np.testing.assert_array_equal(planner.past(s, x_now, 3), [0.0, 0.0])
+  np.testing.assert_array_equal(planner.past(s, x_now, 10), [0.0, 0.0])  # oldest available
+
+
+# ---------------------------------------------------------------- Algorithm 1
+
+
+def _ramp(n, top=10.0, direction=(0.3, -1.0)):
+  """Force magnitudes 0..top over n steps, pointing along ``direction``."""
+  return np.linspace(0.0, top, n)[:, None] * _unit(direction)[None, :]
+
+
+def test_exploration_oblique_wall_new_direction():
+  """Force ramp while sliding along an oblique wall: r_hat_nd = unit(r_high - r_low)."""
+  n = 40
+  fs = _ramp(n)
+  xs = np.stack([0.0005 * np.arange(n), 0.0002 * np.arange(n)], axis=1)
+  mags = np.linalg.norm(fs, axis=1)
+  i_low = int(np.argmax(mags >= P.f_low))
+  i_high = int(np.argmax(mags >= P.f_high))
+  assert 0 < i_low < i_high < n
+  s = _run(explore, _init(), xs[:i_high], fs[:i_high])
+  assert bool(s.low_detected) and not bool(s.high_detected)
+  np.testing.assert_allclose(s.direction, [0.0, 1.0], atol=1e-7)  # unchanged until F_th_high
+  np.testing.assert_allclose(s.r_low, xs[i_low], atol=1e-7)
+  s = _run(explore, s, xs[i_high:], fs[i_high:])
+  assert bool(s.high_detected)
+  np.testing.assert_allclose(s.r_high, xs[i_high], atol=1e-7)
+  np.testing.assert_allclose(s.direction, _unit(xs[i_high] - xs[i_low]), atol=1e-5)
+
+
+def test_exploration_perpendicular_wall_no_lateral_direction():
+  """The peg only compresses along its motion (+y): no lateral component appears."""
+  n = 40
+  fs = _ramp(n, direction=(0.0, -1.0))
+  xs = np.stack([np.zeros(n), 1e-5 * np.arange(n)], axis=1)
+  s = _run(explore, _init(), xs, fs)
+  assert bool(s.high_detected)
+  np.testing.assert_allclose(s.direction, [0.0, 1.0], atol=1e-6)
+
+
+def test_exploration_no_displacement_keeps_direction():
+  """r_high = r_low (the force jumps past both thresholds at one pose): direction kept."""
+  s = _init(heading=(1.0, 1.0))
+  s = _run(explore, s, [(0.01, 0.0)] * 3, [(0.0, 0.0), (0.0, -8.0), (0.0, -9.0)])
+  assert bool(s.low_detected) and bool(s.high_detected)
+  np.testing.assert_allclose(s.r_low, s.r_high)
+  np.testing.assert_allclose(s.direction, _unit([1.0, 1.0]), atol=1e-6)
+  assert np.all(np.isfinite(s.x_des))
+
+
+def test_exploration_flags_reset_below_f_low_and_redetect():
+  s = _run(explore, _init(), [(0.0, 0.0), (0.01, 0.0)], [(0.0, -6.0), (0.0, -8.0)])
+  np.testing.assert_allclose(s.direction, [1.0, 0.0], atol=1e-6)
+  # While F_th_high stays detected nothing changes, even if the pose moves.
+  s = _run(explore, s, [(0.01, 0.05)], [(0.0, -8.0)])
+  np.testing.assert_allclose(s.direction, [1.0, 0.0], atol=1e-6)
+  # Exactly F_th_low keeps the flags; just below resets them.
+  s = _run(explore, s, [(0.01, 0.0)], [(3.0, 4.0)])
+  assert bool(s.low_detected) and bool(s.high_detected)
+  s = _run(explore, s, [(0.01, 0.0)], [(0.0, 4.99)])
+  assert not bool(s.low_detected) and not bool(s.high_detected)
+  # The next contact turns the direction again.
+  s = _run(explore, s, [(0.0, 0.0), (0.0, -0.02)], [(6.0, 0.0), (8.0, 0.0)])
+  np.testing.assert_allclose(s.direction, [0.0, -1.0], atol=1e-6)
+
+
+def test_exploration_threshold_low_inclusive():
+  s = _run(explore, _init(), [(0.0, 0.0)], [(3.0, 4.0)])  # |F| = 5 = f_low exactly
+  assert bool(s.low_detected)
+  s = _run(explore, _init(), [(0.0, 0.0)], [(3.0, 3.99)])
+  assert not bool(s.low_detected)
+
+
+def test_exploration_advances_x_des():
+  n = 25
+  s = _init((0.1, -0.2), heading=(3.0, 4.0))
+  s = _run(explore, s, [(0.1, -0.2)] * n, [(0.0, 0.0)] * n)
+  want = np.array([0.1, -0.2]) + n * float(P.v_explore) * DT * np.array([0.6, 0.8])
+  np.testing.assert_allclose(s.x_des, want, atol=1e-6)
+
+
+# ---------------------------------------------------------------- Algorithm 2
+
+
+def _bounce_oracle(r_trend, f):
+  """Algorithm 2 lines 1-12 with Eq. 17 literally: arccos of the normalised inner product."""
+  f_hat, r_hat = _unit(f), _unit(r_trend)
+  out = []
+  for i in range(2):
+    comp = np.zeros(2)
+    comp[i] = f_hat[i]
+    phi = np.arccos(np.clip(comp @ r_hat / np.linalg.norm(comp), -1.0, 1.0))
+    scale = 1.0 - abs(np.cos(phi))
+    out.append(-scale if f_hat[i] < 0.0 else scale)
+  return np.array(out)
+
+
+def test_bounce_direction_wall_example():
+  """Trend +y into a wall pushing back along -y with a small +x part: bounce sideways, +x."""
+  b = planner.bounce_direction(jnp.array([0.0, 0.02]), jnp.array([0.5, -10.0]))
+  np.testing.assert_allclose(b, [1.0, 0.0], atol=1e-6)
+
+
+def test_bounce_direction_matches_oracle():
+  rng = np.random.default_rng(0)
+  for _ in range(50):
+    r_trend, f = rng.normal(size=2), rng.normal(size=2) * 10.0
+    got = planner.bounce_direction(jnp.asarray(r_trend, jnp.float32),
+                                   jnp.asarray(f, jnp.float32))
+    np.testing.assert_allclose(got, _bounce_oracle(r_trend, f), atol=1e-5)
+    assert np.all(np.abs(got) <= 1.0)
+
+
+def test_bounce_moves_away_from_wall():
+  rng = np.random.default_rng(1)
+  for _ in range(20):
+    r_trend = rng.normal(size=2)
+    wall_normal = -_unit(r_trend) + 0.5 * rng.normal(size=2)  # pushes back against the trend
+    f = jnp.asarray(10.0 * _unit(wall_normal), jnp.float32)
+    bounce_dir = planner.bounce_direction(jnp.asarray(r_trend, jnp.float32), f)
+    s = _init().replace(mode=jnp.int32(planner.BOUNCE), bounce_dir=bounce_dir)
+    moved = planner.bouncing(s, jnp.zeros(2), f, P, DT).x_des - s.x_des
+    assert float(jnp.dot(moved, f)) > 0.0
+    np.testing.assert_allclose(moved, s.bounce_dir * float(P.v_bounce) * DT, atol=1e-9)
+
+
+def test_bounce_direction_zero_norms():
+  f = jnp.array([-3.0, 2.0])
+  np.testing.assert_array_equal(planner.bounce_direction(jnp.zeros(2), f), [-1.0, 1.0])
+  np.testing.assert_array_equal(planner.bounce_direction(jnp.array([1.0, 0.0]), jnp.zeros(2)),
+                                [0.0, 0.0])
+  np.testing.assert_allclose(planner.bounce_direction(jnp.array([1.0, 1.0]),
+                                                      jnp.array([0.0, -2.0])),
+                             [0.0, -(1.0 - np.sqrt(0.5))], atol=1e-6)  # sign(0) = 0
+  g = jax.grad(lambda r, f: jnp.sum(planner.bounce_direction(r, f)), argnums=(0, 1))(
+      jnp.zeros(2), jnp.zeros(2))
+  assert all(np.all(np.isfinite(x)) for x in g)
+
+
+# ---------------------------------------------------------------- FSM
+
+
+def _stuck_state(x=(0.0, 0.0), f=(0.5, -8.0), n=None, params=P):
+  """Explores for n steps pressed against a wall at a fixed pose (n = h by default).
+
+  After n = h steps, h past positions exist: the next step sees a full window.
+  """
+  n = int(params.h) if n is None else n
+  return _run(step, _init(x), [x] * n, [f] * n, params)
+
+
+def test_explore_stays_when_moving():
+  n = 3 * int(P.h)
+  xs = [(0.0, 0.002 * i) for i in range(n)]  # 2 mm per step >> R_th over h steps
+  s = _run(step, _init(), xs, [(0.5, -8.0)] * n)
+  assert int(s.mode) == planner.EXPLORE and int(s.n_bounces) == 0
+
+
+def test_explore_to_bounce_when_stuck_not_before_h():
+  x, f = (0.0, 0.0), (0.5, -8.0)
+  s = _stuck_state(x, f, n=int(P.h) - 1)
+  assert not bool(planner.is_stuck(s, jnp.asarray(x), P))  # h - 1 past positions only
+  s = _run(step, s, [x], [f])
+  assert int(s.count) == int(P.h)
+  assert int(s.mode) == planner.EXPLORE and int(s.n_bounces) == 0
+  assert bool(planner.is_stuck(s, jnp.asarray(x), P))
+  r_trend = jnp.asarray(x) - planner.past(s, jnp.asarray(x), P.m)
+  want_dir = planner.bounce_direction(r_trend, jnp.asarray(f))
+  s2 = _run(step, s, [x], [f])
+  assert int(s2.mode) == planner.BOUNCE and int(s2.n_bounces) == 1
+  np.testing.assert_allclose(s2.bounce_dir, want_dir, atol=1e-7)
+  np.testing.assert_allclose(s2.x_des - s.x_des, want_dir * float(P.v_bounce) * DT, atol=1e-9)
+  assert int(s2.count) == int(s.count) + 1
+
+
+def test_stuck_threshold_exact():
+  """Delta d < R_th is strict: a displacement of exactly R_th is not stuck (dyadic values)."""
+  p = params_lib.make(h=4.0, r_th=0.0625)
+  s = _init((0.0, 0.0))
+  for _ in range(4):
+    s = planner.push(s, jnp.zeros(2))
+  assert not bool(planner.is_stuck(s, jnp.array([0.0625, 0.0]), p))
+  assert bool(planner.is_stuck(s, jnp.array([0.0624, 0.0]), p))
+  assert not bool(planner.is_stuck(s, jnp.array([0.0625, 0.0]) * 1.01, p))
+
+
+def _bouncing_state(f_enter=(0.5, -8.0)):
+  s = _stuck_state(f=f_enter)
+  s = _run(step, s, [(0.0, 0.0)], [f_enter])
+  assert int(s.mode) == planner.BOUNCE
+  return s
+
+
+def test_bounce_stays_while_force_at_or_above_f_low():
+  s = _bouncing_state()
+  dir0 = np.asarray(s.bounce_dir)
+  for f in [(0.0, -30.0), (3.0, 4.0), (5.0, 0.0)]:  # |F| >= f_low, the last two exactly f_low
+    prev = s
+    s = _run(step, s, [(0.001, 0.0)], [f])
+    assert int(s.mode) == planner.BOUNCE
+    np.testing.assert_array_equal(s.bounce_dir, dir0)  # fixed on entering
+    np.testing.assert_allclose(s.x_des - prev.x_des, dir0 * float(P.v_bounce) * DT, atol=1e-9)
+  assert int(s.n_bounces) == 1
+
+
+def test_bounce_to_explore_below_f_low():
+  s = _bouncing_state()
+  s = s.replace(low_detected=jnp.bool_(True), high_detected=jnp.bool_(True))
+  prev = s
+  s = _run(step, s, [(0.002, 0.0)], [(0.0, -4.99)])
+  assert int(s.mode) == planner.EXPLORE
+  want = _unit(prev.bounce_dir)
+  np.testing.assert_allclose(s.direction, want, atol=1e-6)
+  assert not bool(s.low_detected) and not bool(s.high_detected)
+  np.testing.assert_allclose(s.x_des - prev.x_des, want * float(P.v_explore) * DT, atol=1e-9)
+
+
+def test_bounce_to_explore_zero_bounce_dir_keeps_direction():
+  s = _bouncing_state(f_enter=(0.0, 0.0))  # stuck in free space: no force, no bounce
+  np.testing.assert_array_equal(s.bounce_dir, [0.0, 0.0])
+  s = _run(step, s, [(0.0, 0.0)], [(0.0, 0.0)])
+  assert int(s.mode) == planner.EXPLORE
+  np.testing.assert_allclose(s.direction, [0.0, 1.0], atol=1e-7)
+
+
+@pytest.mark.parametrize("mode", ["explore", "bounce"])
+def test_any_to_error_above_f_abort(mode):
+  s = _init() if mode == "explore" else _bouncing_state()
+  at = _run(step, s, [(0.0, 0.0)], [(36.0, 48.0)])  # |F| = 60 = f_abort exactly: no error
+  assert int(at.mode) != planner.ERROR
+  s = _run(step, s, [(0.0, 0.0)], [(0.0, -60.01)])
+  assert int(s.mode) == planner.ERROR
+
+
+def test_error_is_absorbing_and_holds_x_des():
+  s = _run(step, _init(), [(0.0, 0.0)] * 3, [(0.0, 0.0), (0.0, 0.0), (0.0, -70.0)])
+  assert int(s.mode) == planner.ERROR
+  held = np.asarray(s.x_des)
+  xs = [(0.01 * i, 0.0) for i in range(3 * int(P.h))]
+  s = _run(step, s, xs, [(0.0, 0.0)] * len(xs))
+  assert int(s.mode) == planner.ERROR and int(s.n_bounces) == 0
+  np.testing.assert_array_equal(s.x_des, held)
+
+
+def test_error_wins_over_bounce_entry():
+  s = _stuck_state()
+  s = _run(step, s, [(0.0, 0.0)], [(0.0, -80.0)])
+  assert int(s.mode) == planner.ERROR and int(s.n_bounces) == 0
+
+
+# ---------------------------------------------------------------- batching
+
+
+def _stack(trees):
+  return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def test_jit_vmap_step_equals_loop():
+  batch, steps = 4, 60
+  plist = [params_lib.make(h=4.0 + i, m=3.0 + 2 * i, f_low=4.0 + i, f_high=6.0 + 1.5 * i,
+                           f_abort=40.0 + 10 * i, v_explore=0.03 + 0.01 * i,
+                           v_bounce=0.04 + 0.01 * i, r_th=0.001 * (1 + i))
+           for i in range(batch)]
+  rng = np.random.default_rng(5)
+  # Phases: free motion, stuck pressed against a wall, release, then a rising force.
+  xs = np.cumsum(rng.normal(scale=2e-3, size=(batch, steps, 2)), axis=1)
+  xs[:, 15:35] = xs[:, 15:16]
+  mags = np.concatenate([np.full(15, 2.0), np.full(20, 12.0), np.full(10, 1.0),
+                         np.linspace(5.0, 70.0, 15)])
+  fs = mags[None, :, None] * _unit([0.3, -1.0])[None, None, :] + rng.normal(
+      scale=0.2, size=(batch, steps, 2))
+  xs, fs = xs.astype(np.float32), fs.astype(np.float32)
+  init = functools.partial(planner.init, history_len=HIST)
+  heads = np.array([[0.0, 1.0], [1.0, 0.0], [0.6, 0.8], [-1.0, 1.0]], np.float32)
+  singles = [init(jnp.asarray(xs[i, 0]), jnp.asarray(heads[i])) for i in range(batch)]
+  batched = jax.vmap(init)(jnp.asarray(xs[:, 0]), jnp.asarray(heads))
+  bstep = jax.jit(jax.vmap(planner.step, in_axes=(0, 0, 0, 0, None)))
+  pbatch = _stack(plist)
+  modes_seen = set()
+  for t in range(steps):
+    batched = bstep(batched, jnp.asarray(xs[:, t]), jnp.asarray(fs[:, t]), pbatch, DT)
+    singles = [step(singles[i], jnp.asarray(xs[i, t]), jnp.asarray(fs[i, t]), plist[i], DT)
+               for i in range(batch)]
+    want = _stack(singles)
+    for name, b, w in zip(planner.PlannerState.__dataclass_fields__, jax.tree.leaves(batched),
+                          jax.tree.leaves(want)):
+      np.testing.assert_allclose(b, w, atol=1e-7, err_msg=f"{name} at t={t}")
+    modes_seen |= set(np.asarray(batched.mode).tolist())
+  assert modes_seen == {planner.EXPLORE, planner.BOUNCE, planner.ERROR}
+  assert np.all(np.isfinite(np.asarray(batched.x_des)))
+
+
+def test_stuck_window_restarts_after_bounce():
+  """Back in Exploration, the stuck test needs h fresh steps (no chatter of 1-step bounces)."""
+  s = _bouncing_state()
+  x, quiet = (0.0, 0.0), (0.0, -1.0)  # not moving, force below f_low: leave Bouncing
+  s = _run(step, s, [x], [quiet])
+  assert int(s.mode) == planner.EXPLORE and int(s.n_bounces) == 1
+  h = int(P.h)
+  s = _run(step, s, [x] * (h - 1), [quiet] * (h - 1))
+  assert int(s.mode) == planner.EXPLORE and int(s.n_bounces) == 1  # window not yet full
+  s = _run(step, s, [x], [quiet])
+  assert int(s.mode) == planner.BOUNCE and int(s.n_bounces) == 2  # full window, still stuck
