@@ -43,9 +43,10 @@ class Params:
     m: trend window m of Algorithm 2, control steps.
     v_explore: v_constE of Algorithm 1, m/s.
     v_bounce: v_constB of Algorithm 2, m/s.
-    noise_std: white noise on each sensed joint torque, N m (N for the floating peg).
+    noise_std: white noise on each sensed joint torque, N m (N for the floating peg); the
+      default 0.05 is an assumption of the order of the Franka torque sensors (REPRODUCTION.md).
     filter_hz: cut-off of the first-order low-pass on the force estimate, Hz.
-    pinv_damping: damping lambda of pinv(J^T) = J (J^T J + lambda^2 I)^-1, -.
+    pinv_damping: damping lambda of pinv(J^T) = (J J^T + lambda^2 I)^-1 J, -.
   """
 
   k_max: Any = 1000.0
@@ -62,7 +63,7 @@ class Params:
   m: Any = 2000.0
   v_explore: Any = 0.04
   v_bounce: Any = 0.05
-  noise_std: Any = 0.0
+  noise_std: Any = 0.05
   filter_hz: Any = 50.0
   pinv_damping: Any = 0.01
 

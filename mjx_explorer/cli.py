@@ -1,0 +1,309 @@
+"""Command line: ``mjx-explorer {mazes, validate, run, sweep, tune}``.
+
+Every user error (a malformed maze, an impossible parameter, an unknown profile) ends
+with one line ``mjx-explorer: error: <file or field>: <problem>`` on stderr, exit code 2,
+and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
+from mjx_explorer import maze as maze_lib
+from mjx_explorer import params as params_lib
+
+
+class UserError(Exception):
+  """A problem with the user's input: reported as one line, exit code 2."""
+
+
+def _fail(message: str) -> int:
+  print(f"mjx-explorer: error: {message}", file=sys.stderr)
+  return 2
+
+
+# ----------------------------------------------------------------------------- mazes
+
+
+def cmd_mazes(args: argparse.Namespace) -> int:
+  """Lists the shipped mazes with their optimal path length."""
+  print(f"{'name':<18} {'length (m)':>10} {'CT* (s)':>8} {'walls':>5} {'clutter':>7}  description")
+  v = float(params_lib.Params().v_explore)
+  for name in maze_lib.shipped_names():
+    mz = maze_lib.load_shipped(name)
+    g = maze_lib.build(mz)
+    desc = mz.description if len(mz.description) < 60 else mz.description[:57] + "..."
+    print(f"{name:<18} {g.length:>10.3f} {g.length / v:>8.1f} {len(g.walls):>5} "
+          f"{len(g.clutter):>7}  {desc}")
+  return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+  """Validates maze files; prints one line per file."""
+  status = 0
+  for path in args.files:
+    try:
+      g = maze_lib.validate(maze_lib.load(path))
+      print(f"{path}: ok (length {g.length:.3f} m, {len(g.walls)} walls)")
+    except maze_lib.MazeError as err:
+      print(f"mjx-explorer: error: {err}", file=sys.stderr)
+      status = 2
+  return status
+
+
+# ----------------------------------------------------------------------------- params
+
+
+def parse_overrides(pairs: Sequence[str]) -> dict[str, float]:
+  """``["k_max=800", "f_low=4"]`` -> dict; unknown names and non-numbers are user errors."""
+  out = {}
+  for pair in pairs:
+    if "=" not in pair:
+      raise UserError(f"--set {pair}: expected NAME=VALUE")
+    name, value = pair.split("=", 1)
+    name = name.strip()
+    if name not in params_lib.FIELDS:
+      raise UserError(f"--set {name}: unknown parameter (known: {', '.join(params_lib.FIELDS)})")
+    try:
+      out[name] = float(value)
+    except ValueError:
+      raise UserError(f"--set {name}: {value!r} is not a number") from None
+  return out
+
+
+def load_params_file(path: str) -> dict[str, float]:
+  """Parameters from a JSON or TOML file (a flat table, or a ``[params]`` table)."""
+  p = Path(path)
+  try:
+    text = p.read_text()
+  except OSError as err:
+    raise UserError(f"{path}: cannot read ({err.strerror})") from None
+  try:
+    if p.suffix == ".json":
+      data = json.loads(text)
+    else:
+      import tomllib
+      data = tomllib.loads(text)
+  except ValueError as err:
+    raise UserError(f"{path}: {str(err).splitlines()[0]}") from None
+  data = data.get("params", data)
+  if not isinstance(data, dict):
+    raise UserError(f"{path}: params: expected a table")
+  bad = [k for k in data if k not in params_lib.FIELDS and k != "profile"]
+  if bad:
+    raise UserError(f"{path}: {bad[0]}: unknown parameter")
+  return data
+
+
+def profile_params(profile: str, overrides: dict) -> params_lib.Params:
+  try:
+    return params_lib.make(profile, **overrides)
+  except params_lib.ParamsError as err:
+    raise UserError(str(err)) from None
+
+
+# ----------------------------------------------------------------------------- run
+
+
+def _table(rows: list[tuple[str, dict]], paper: dict | None = None) -> str:
+  cols = [("outcome", "{}"), ("ct", "{:.1f}"), ("ed", "{:.3f}"), ("f_avg", "{:.1f}"),
+          ("f_avg_true", "{:.1f}"), ("f_peak", "{:.1f}"), ("dx_max", "{:.3f}"),
+          ("n_bounces", "{}"), ("t_bounce", "{:.1f}")]
+  heads = ["profile", "outcome", "CT (s)", "ED (m)", "F_avg (N)", "F_avg true", "F_peak (N)",
+           "dx_max (m)", "bounces", "t_bounce (s)"]
+  lines = [" | ".join(heads), " | ".join("---" for _ in heads)]
+  for name, m in rows:
+    cells = [name]
+    for key, fmt in cols:
+      v = m[key]
+      cells.append(v if isinstance(v, str) else ("-" if v is None or (isinstance(v, float)
+                                                  and math.isnan(v)) else fmt.format(v)))
+    lines.append(" | ".join(cells))
+  return "\n".join(lines)
+
+
+def _scalar_metrics(met: dict, i: int) -> dict:
+  from mjx_explorer import metrics as metrics_lib
+  out = {}
+  for k, v in met.items():
+    x = np.asarray(v)[i]
+    if k == "outcome":
+      out[k] = metrics_lib.OUTCOMES[int(x)]
+    elif x.ndim:
+      out[k] = [float(a) for a in x]
+    elif x.dtype == bool:
+      out[k] = bool(x)
+    elif np.issubdtype(x.dtype, np.integer):
+      out[k] = int(x)
+    else:
+      out[k] = float(x)
+  return out
+
+
+def default_duration(length: float, v_explore: float) -> float:
+  """Episode limit: three times the optimal completion time, at least 30 s."""
+  return max(30.0, math.ceil(3.0 * length / v_explore / 5.0) * 5.0)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+  """Runs one maze with one or all profiles; prints metrics, writes JSON and a plot."""
+  from mjx_explorer import experiment, rollout as rollout_lib
+
+  profiles = list(params_lib.PROFILES) if args.profile == "all" else [args.profile]
+  overrides = load_params_file(args.params) if args.params else {}
+  base_profile = overrides.pop("profile", None)
+  overrides.update(parse_overrides(args.set or []))
+  if args.noise is not None:
+    overrides["noise_std"] = args.noise
+  for p in profiles:
+    if p not in params_lib.PROFILES:
+      raise UserError(f"--profile {p}: unknown profile (choose high, low, self-tuning or all)")
+  if args.batch < 1:
+    raise UserError(f"--batch {args.batch}: must be >= 1")
+  try:
+    geometry = experiment.geometry(args.maze)
+  except maze_lib.MazeError as err:
+    raise UserError(str(err)) from None
+  param_sets = []
+  for p in profiles:
+    values = dict(params_lib.PROFILES[p]) if not args.params or p != base_profile else {}
+    values.update(overrides)
+    # A tuned file sets the gains; the profile name decides k_max/k_min unless the file does.
+    param_sets.append(profile_params(p, {k: v for k, v in values.items()}))
+
+  rng = np.random.default_rng(args.seed)
+  instances = []
+  for _ in profiles:
+    for b in range(args.batch):
+      lateral = 0.0 if args.batch == 1 else float(rng.uniform(-0.008, 0.008))
+      heading = 0.0 if args.batch == 1 else float(rng.uniform(-6.0, 6.0))
+      instances.append(experiment.Instance(args.maze, lateral, heading, None,
+                                           seed=args.seed * 100003 + b))
+  v = float(param_sets[0].v_explore)
+  duration = args.duration or default_duration(geometry.length, v)
+  scene_cfg = experiment.scene_for(instances, robot=args.robot)
+  traced = len(instances) <= 8 and not args.no_plot
+  cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,
+                                  trace_every=20 if traced else 0)
+  out = Path(args.out or f"runs/{Path(args.maze).stem}")
+  worlds = experiment.worlds(scene_cfg, instances)
+  params = experiment.stack_params([p for p in param_sets for _ in range(args.batch)])
+  runner = experiment.Runner(cfg)
+  print(f"maze {args.maze}: optimal path {geometry.length:.3f} m "
+        f"(CT* {geometry.length / v:.1f} s); robot {args.robot}; {len(instances)} instance(s), "
+        f"limit {duration:.0f} s", file=sys.stderr)
+  met, trace = runner.run(worlds, params, experiment.keys(instances),
+                          progress="run " if not args.quiet else False)
+
+  out.mkdir(parents=True, exist_ok=True)
+  result = {"maze": args.maze, "robot": args.robot, "optimal_length": geometry.length,
+            "duration_limit": duration, "profiles": {}}
+  rows = []
+  for j, p in enumerate(profiles):
+    idx = range(j * args.batch, (j + 1) * args.batch)
+    per = [_scalar_metrics(met, i) for i in idx]
+    entry = {"params": params_lib.to_dict(param_sets[j]), "instances": per}
+    if args.batch > 1:
+      entry["summary"] = summarize_rows(per)
+      rows.append((p, entry["summary"]))
+    else:
+      rows.append((p, per[0]))
+    result["profiles"][p] = entry
+  print(_table(rows))
+  (out / "metrics.json").write_text(json.dumps(result, indent=1))
+  written = [out / "metrics.json"]
+  if trace is not None:
+    from mjx_explorer import plotting
+    try:
+      titles = [p if args.batch == 1 else f"{p} #{b}" for p in profiles for b in range(args.batch)]
+      fig = plotting.trajectory_figure(geometry, trace, titles, [
+          (float(param_sets[j].k_max), float(param_sets[j].k_min))
+          for j in range(len(profiles)) for _ in range(args.batch)])
+      plotting.save(fig, out / "trajectory.png")
+      written.append(out / "trajectory.png")
+    except RuntimeError as err:
+      print(f"mjx-explorer: no plot: {err}", file=sys.stderr)
+  print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
+  return 0
+
+
+def summarize_rows(rows: list[dict]) -> dict:
+  """Statistics over instances: success rate (Wilson 95 %) and means of the metrics."""
+  from mjx_explorer import stats
+  n = len(rows)
+  k = sum(r["outcome"] == "success" for r in rows)
+  lo, hi = stats.wilson(k, n)
+  out = {"outcome": f"{k}/{n} ok [{lo:.2f}, {hi:.2f}]"}
+  for key in ("ct", "ed", "f_avg", "f_avg_true", "f_peak", "dx_max", "n_bounces", "t_bounce"):
+    vals = np.array([r[key] for r in rows], float)
+    vals = vals[np.isfinite(vals)]
+    out[key] = float(vals.mean()) if vals.size else float("nan")
+  out["n_bounces"] = round(out["n_bounces"], 1) if math.isfinite(out["n_bounces"]) else 0
+  out["errors"] = sum(r["outcome"] == "error" for r in rows)
+  out["timeouts"] = sum(r["outcome"] == "timeout" for r in rows)
+  return out
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def build_parser() -> argparse.ArgumentParser:
+  ap = argparse.ArgumentParser(
+      prog="mjx-explorer",
+      description="Haptic maze exploration with a self-tuning impedance planner (Kato et al. 2022).")
+  sub = ap.add_subparsers(dest="command", required=True)
+
+  p = sub.add_parser("mazes", help="list the shipped mazes")
+  p.set_defaults(func=cmd_mazes)
+
+  p = sub.add_parser("validate", help="validate maze files")
+  p.add_argument("files", nargs="+")
+  p.set_defaults(func=cmd_validate)
+
+  p = sub.add_parser("run", help="run one maze with the paper's profiles")
+  p.add_argument("--maze", default="maze1", help="shipped maze name, a .toml path, or gen:SEED")
+  p.add_argument("--profile", default="self-tuning", help="high, low, self-tuning or all")
+  p.add_argument("--robot", default="panda", choices=["panda", "peg"])
+  p.add_argument("--duration", type=float, default=None, help="time limit, s")
+  p.add_argument("--batch", type=int, default=1, help="randomised instances per profile")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--noise", type=float, default=None, help="joint torque noise std, N m")
+  p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")
+  p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+  p.add_argument("--out", help="output folder (default runs/<maze>)")
+  p.add_argument("--no-plot", action="store_true")
+  p.add_argument("--quiet", action="store_true", help="no progress bar")
+  p.set_defaults(func=cmd_run)
+
+  for name, module in (("sweep", "sweep"), ("tune", "tune")):
+    p = sub.add_parser(name, help=f"{name} from a TOML config")
+    p.add_argument("config")
+    p.add_argument("--out", help="output folder (default from the config)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=lambda a, module=module: _sub_module(module, a))
+  return ap
+
+
+def _sub_module(module: str, args: argparse.Namespace) -> int:
+  import importlib
+  return importlib.import_module(f"mjx_explorer.{module}").main(args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+  args = build_parser().parse_args(argv)
+  try:
+    return args.func(args)
+  except (UserError, maze_lib.MazeError, params_lib.ParamsError) as err:
+    return _fail(str(err))
+
+
+if __name__ == "__main__":
+  sys.exit(main())
