@@ -47,6 +47,9 @@ class Params:
       default 0.05 is an assumption of the order of the Franka torque sensors (REPRODUCTION.md).
     filter_hz: cut-off of the first-order low-pass on the force estimate, Hz.
     pinv_damping: damping lambda of pinv(J^T) = (J J^T + lambda^2 I)^-1 J, -.
+    variant: planner variant where the rollout is built with ``planner="switch"``:
+      0 = the paper's literal planner, 1 = the robust variant (a traced switch, so both
+      run in one compiled sweep). Not a tunable quantity.
   """
 
   k_max: Any = 1000.0
@@ -66,6 +69,7 @@ class Params:
   noise_std: Any = 0.05
   filter_hz: Any = 50.0
   pinv_damping: Any = 0.01
+  variant: Any = 0.0
 
 
 FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
@@ -135,6 +139,9 @@ def validate(params: Params) -> None:
     bad = v[name] <= 0
     if np.any(bad):
       raise ParamsError(f"{name}: must be > 0, got {_first(v[name], bad)}")
+  bad = (v["variant"] != 0) & (v["variant"] != 1)
+  if np.any(bad):
+    raise ParamsError(f"variant: must be 0 (paper) or 1 (robust), got {_first(v['variant'], bad)}")
   for name in ("k_null", "noise_std", "pinv_damping"):
     bad = v[name] < 0
     if np.any(bad):

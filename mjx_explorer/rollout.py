@@ -42,7 +42,9 @@ class RolloutConfig:
     duration: time limit of an episode, s; reaching it without an outcome is a timeout.
     trace_every: record every k-th control step (0: no trace, metrics only).
     block: control steps per scan block between the "all done?" checks.
-    planner: ``"paper"`` (the literal Algorithms 1-2 and FSM).
+    planner: ``"paper"`` (the literal Algorithms 1-2 and FSM), ``"robust"`` (the robust
+      variant of ``planner_robust``) or ``"switch"`` (both, chosen per instance by the
+      traced ``Params.variant``: one compiled program serves a comparison sweep).
   """
 
   scene: scene_lib.SceneConfig = scene_lib.SceneConfig()
@@ -104,6 +106,22 @@ def _past_exit(world: scene_lib.World, x: jax.Array) -> jax.Array:
   return (along > 0.0) & (across < 4.0 * world.exit_halfwidth)
 
 
+def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: jax.Array,
+              params: params_lib.Params, dt: float) -> planner_lib.PlannerState:
+  """The planner variant's FSM step (static choice; ``"switch"`` selects per instance)."""
+  if variant == "paper":
+    return planner_lib.step(state, x, f, params, dt)
+  from mjx_explorer import planner_robust
+  if variant == "robust":
+    return planner_robust.step(state, x, f, params, dt)
+  if variant == "switch":
+    paper = planner_lib.step(state, x, f, params, dt)
+    robust = planner_robust.step(state, x, f, params, dt)
+    use = params.variant > 0.5
+    return jax.tree_util.tree_map(lambda r, p: jnp.where(use, r, p), robust, paper)
+  raise ValueError(f"planner: unknown variant {variant!r} (choose paper, robust or switch)")
+
+
 def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
                  params: params_lib.Params, state: State) -> tuple[State, TraceRow]:
   """One 1 kHz control period of one instance (pure; vmap over instances)."""
@@ -129,7 +147,7 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
                            state.acc.steps >= cfg.n_steps)
 
   # Planner (Algorithms 1-2, FSM) on the planar problem.
-  planned = planner_lib.step(state.planner, x[:2], f_filt[:2], params, dt)
+  planned = plan_step(cfg.planner, state.planner, x[:2], f_filt[:2], params, dt)
   plan = jax.tree_util.tree_map(lambda a, b: jnp.where(acc.done, a, b), state.planner, planned)
 
   # Self-tuning impedance (Eq. 9-12) along the motion vector x_d,t - x_d,t-1.
