@@ -327,6 +327,28 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
       rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy())
 
 
+def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:
+  """A MuJoCo C model compiled with one instance's maze in place (for C oracles, rendering).
+
+  Editing ``geom_pos`` of a compiled C model is not enough: MuJoCo C builds the bounding
+  volume hierarchy of static world geoms at compile time, so the maze is compiled in.
+  """
+  spec = mujoco.MjSpec.from_string(mjcf(config))
+  idx = ids(config)
+  names = [f"wall{i}" for i in range(config.n_walls)] + [f"screw{i}" for i in range(config.n_clutter)]
+  gids = list(idx.wall_geoms) + list(idx.screw_geoms)
+  for name, g in zip(names, gids):
+    geom = spec.geom(name)
+    geom.quat = np.asarray(world.geom_quat[g], float)
+    geom.size = np.asarray(world.geom_size[g], float)
+    if name.startswith("wall"):
+      geom.pos = np.asarray(world.geom_pos[g], float)
+  for i, b in enumerate(idx.screw_bodies):
+    spec.body(f"screw{i}").pos = np.asarray(world.body_pos[b], float)
+  spec.geom("peg").friction = np.asarray(world.geom_friction[idx.peg_geom], float)
+  return spec.compile()
+
+
 def stack(worlds: Sequence[World]) -> World:
   """A batch of worlds: every leaf gains a leading axis (float32 jax arrays)."""
   return jax.tree_util.tree_map(lambda *xs: jnp.asarray(np.stack(xs), jnp.float32), *worlds)

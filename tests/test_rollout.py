@@ -1,0 +1,95 @@
+"""Closed loop: vmap equals a loop; force estimate from joint torques equals the contact force."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_explorer import controller, experiment, metrics, params, planner, robot, rollout, scene
+
+
+def _setup(robot_kind, instances, duration, trace_every=0):
+  cfg = rollout.RolloutConfig(scene=experiment.scene_for(instances, robot=robot_kind),
+                              duration=duration, trace_every=trace_every, block=250)
+  return cfg, experiment.worlds(cfg.scene, instances), experiment.keys(instances)
+
+
+def test_batched_rollout_equals_loop_of_single_rollouts():
+  instances = [experiment.Instance("l_corner", lateral=0.004 * i, heading=2.0 * i, seed=i)
+               for i in range(3)]
+  ps = [params.make(p, noise_std=0.2) for p in ("high", "low", "self-tuning")]
+  cfg, worlds, keys = _setup("peg", instances, duration=3.0)
+  m = scene.put_model(cfg.scene)
+  run = jax.jit(lambda w, p, k: rollout.rollout(cfg, m, w, p, k))
+  batched = run(worlds, experiment.stack_params(ps), keys)
+  met = rollout.metrics(cfg, batched)
+  for i in range(3):
+    one = jax.tree_util.tree_map(lambda a: a[i:i + 1], worlds)
+    single = run(one, experiment.stack_params([ps[i]]), keys[i:i + 1])
+    np.testing.assert_allclose(np.asarray(single.state.d.qpos[0]),
+                               np.asarray(batched.state.d.qpos[i]), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(single.state.planner.x_des[0]),
+                               np.asarray(batched.state.planner.x_des[i]), atol=1e-6)
+    m1 = rollout.metrics(cfg, single)
+    for k in ("ed", "f_avg", "dx_max"):
+      np.testing.assert_allclose(m1[k][0], met[k][i], rtol=1e-4, atol=1e-6)
+  assert len(set(np.round(met["ed"], 5))) == 3  # the instances really differ
+
+
+def test_peg_reaches_the_exit_of_a_straight_channel_at_v_explore(tmp_path):
+  """Free-space tracking: CT equals the optimal time (length / v_constE) within 10 %."""
+  path = tmp_path / "straight.toml"
+  path.write_text('name = "straight"\ndescription = ""\nchannel_width = 0.045\n'
+                  'wall_thickness = 0.01\nwall_height = 0.04\norigin = [0.5, -0.15]\n'
+                  'heading = 90.0\nsegments = [{ line = 0.3 }]\n')
+  instances = [experiment.Instance(str(path))]
+  cfg, worlds, keys = _setup("peg", instances, duration=12.0)
+  g = experiment.geometry(str(path))
+  met, _ = experiment.Runner(cfg).run(worlds, params.make("self-tuning"), keys)
+  assert met["outcome"][0] == metrics.SUCCESS
+  assert met["ct"][0] == pytest.approx(g.length / 0.04, rel=0.1)
+
+
+def test_panda_force_estimate_from_joint_torques_matches_contact_force():
+  """Pushing the peg into the side wall: pinv(J^T) tau_ext equals the true contact force."""
+  instances = [experiment.Instance("l_corner", heading=-90.0)]  # heading straight into a wall
+  cfg, worlds, keys = _setup("panda", instances, duration=1.6, trace_every=20)
+  p = params.make("high", noise_std=0.0, filter_hz=200.0, h=4000.0)
+  m = scene.put_model(cfg.scene)
+  res = jax.jit(lambda w, k: rollout.rollout(cfg, m, w, p, k))(worlds, keys)
+  f_est = np.asarray(res.trace.f_est)[:, 0]
+  f_true = np.asarray(res.trace.f_true)[:, 0]
+  contact = np.linalg.norm(f_true, axis=-1) > 3.0
+  assert contact.sum() > 10, "the peg never pressed on the wall"
+  np.testing.assert_allclose(f_est[contact], f_true[contact], atol=1.0)
+  # The arm held the peg vertical and the commanded torques obeyed the limits.
+  rot = np.asarray(res.state.d.site_xmat[0, scene.ids(cfg.scene).tcp_site]).reshape(3, 3)
+  assert rot[2, 2] < -0.99
+  ctrl = np.asarray(res.state.d.ctrl[0])
+  assert np.all(np.abs(ctrl) <= np.array(robot.TAU_MAX) + 1e-6)
+
+
+def test_torque_limits_numpy_oracle():
+  spec = robot.panda()
+  rng = np.random.default_rng(0)
+  tau_prev = rng.uniform(-10, 10, 7)
+  tau = rng.uniform(-200, 200, 7)
+  got = np.asarray(controller.limit_torque(spec, jnp.asarray(tau), jnp.asarray(tau_prev), 0.001))
+  want = np.clip(tau_prev + np.clip(tau - tau_prev, -1.0, 1.0), -np.array(robot.TAU_MAX),
+                 np.array(robot.TAU_MAX))
+  np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+def test_metrics_accumulate_until_the_outcome():
+  acc = metrics.init(jnp.zeros(3))
+  x = jnp.array([0.0, 0.0])
+  for i in range(4):
+    acc = metrics.update(acc, x + 0.01 * (i + 1), x, jnp.array([3.0, 4.0]), jnp.array([0.0, 1.0]),
+                         jnp.int32(planner.BOUNCE if i == 1 else planner.EXPLORE),
+                         jnp.bool_(i == 3), jnp.bool_(False), jnp.bool_(False))
+  out = metrics.summarize(acc, jnp.int32(1), 0.001)
+  assert out["outcome"] == metrics.SUCCESS and int(acc.steps) == 3
+  assert out["f_avg"] == pytest.approx(5.0) and out["f_avg_true"] == pytest.approx(1.0)
+  assert out["ed"] == pytest.approx(3 * 0.01 * np.sqrt(2), rel=1e-5)
+  assert out["ct"] == pytest.approx(0.003)
+  assert out["t_bounce"] == pytest.approx(0.001)
