@@ -63,6 +63,8 @@ class SceneConfig:
 SCREW_MASS = 0.01          # kg
 SCREW_DAMPING = 2.0        # N s/m: viscous drag of a screw pushed over the floor (assumption)
 SCREW_FRICTIONLOSS = 0.05  # N: dry friction of the screw on the floor (assumption)
+SCREW_SLIDE_ARMATURE = 1e-3  # kg: numerical stabiliser of the 10 g screw at a 1 ms step
+SCREW_YAW_ARMATURE = 1e-5    # kg m^2: the same for its 1e-6 kg m^2 yaw inertia
 
 
 def mjcf(config: SceneConfig) -> str:
@@ -80,10 +82,16 @@ def mjcf(config: SceneConfig) -> str:
       raise ValueError(f"wall_geom: unknown {config.wall_geom!r} (choose capsule or box)")
   clutter = []
   for i in range(config.n_clutter):
+    # Yaw drag and friction act at a lever of about a quarter of the screw's length.
+    lever = 0.0075
     joints = "".join(
-        f'<joint name="screw{i}_{n}" type="{t}" axis="{a}" damping="{SCREW_DAMPING}" '
-        f'frictionloss="{SCREW_FRICTIONLOSS}"/>'
-        for n, t, a in (("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("yaw", "hinge", "0 0 1")))
+        f'<joint name="screw{i}_{n}" type="{t}" axis="{a}" damping="{damp}" '
+        f'frictionloss="{loss}" armature="{arm}"/>'
+        for n, t, a, damp, loss, arm in (
+            ("x", "slide", "1 0 0", SCREW_DAMPING, SCREW_FRICTIONLOSS, SCREW_SLIDE_ARMATURE),
+            ("y", "slide", "0 1 0", SCREW_DAMPING, SCREW_FRICTIONLOSS, SCREW_SLIDE_ARMATURE),
+            ("yaw", "hinge", "0 0 1", SCREW_DAMPING * lever**2, SCREW_FRICTIONLOSS * lever,
+             SCREW_YAW_ARMATURE)))
     clutter.append(
         f'<body name="screw{i}" pos="0 0 {PARK_Z}">{joints}'
         f'<geom name="screw{i}" type="capsule" size="0.004 0.015" euler="0 90 0" mass="{SCREW_MASS}" '

@@ -126,3 +126,18 @@ def test_generated_mazes_fit_and_differ():
     cfg = scene.SceneConfig(robot="peg", n_walls=experiment.wall_slots([f"gen:0"]) + 64)
     assert len(g.walls) <= cfg.n_walls
     assert maze.is_past_exit(g, g.exit + 0.01 * g.exit_dir)
+
+
+def test_screws_are_pushed_and_the_cluttered_scene_stays_finite():
+  from mjx_explorer import params, rollout
+  inst = [experiment.Instance("maze1_cluttered")]
+  cfg = rollout.RolloutConfig(scene=experiment.scene_for(inst, robot="peg"), duration=7.0,
+                              trace_every=100)
+  runner = experiment.Runner(cfg)
+  worlds = experiment.worlds(cfg.scene, inst)
+  state = runner._init(runner.model, worlds, experiment.keys(inst))
+  res = runner._advance(runner.model, worlds, params.make("self-tuning"), state, 7000)
+  qpos = np.asarray(res.state.d.qpos[0])
+  assert np.all(np.isfinite(qpos)) and np.all(np.isfinite(np.asarray(res.trace.x)))
+  first_screw = qpos[3:6]  # x, y, yaw of the screw nearest the entry (0.10 m in)
+  assert np.linalg.norm(first_screw[:2]) > 0.005, "the peg did not push the first screw"
