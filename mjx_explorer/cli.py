@@ -157,6 +157,9 @@ def cmd_run(args: argparse.Namespace) -> int:
   """Runs one maze with one or all profiles; prints metrics, writes JSON and a plot."""
   from mjx_explorer import experiment, rollout as rollout_lib
 
+  if getattr(args, "replay", None):
+    from mjx_explorer import sweep
+    return sweep.replay_main(args)
   profiles = list(params_lib.PROFILES) if args.profile == "all" else [args.profile]
   overrides = load_params_file(args.params) if args.params else {}
   base_profile = overrides.pop("profile", None)
@@ -281,6 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--out", help="output folder (default runs/<maze>)")
   p.add_argument("--no-plot", action="store_true")
   p.add_argument("--quiet", action="store_true", help="no progress bar")
+  p.add_argument("--replay", metavar="RESULTS.csv:INDEX",
+                 help="rerun one instance of a sweep (its row and sweep.json) with a trace and "
+                      "plot; only --out, --no-plot and --quiet apply")
   p.set_defaults(func=cmd_run)
 
   for name, module in (("sweep", "sweep"), ("tune", "tune")):

@@ -399,11 +399,11 @@ def validate(maze: Maze) -> Geometry:
   ends = geom.walls.reshape(-1, 2, 2)
   r = np.linalg.norm(ends, axis=-1)
   out = np.argwhere((r < REACH[0]) | (r > REACH[1]))
-  if len(out):
-    k, e = out[0]
-    field = f"segments[{geom.wall_segment[k]}]" if geom.wall_segment[k] >= 0 else "origin"
-    _check(False, maze.source, field, f"point ({ends[k, e, 0]:.2f}, {ends[k, e, 1]:.2f}) outside "
-           f"the Panda's reach ({REACH[0]:.2f} m <= r <= {REACH[1]:.2f} m from the base axis)")
+  k, e = out[0] if len(out) else (0, 0)
+  field = f"segments[{geom.wall_segment[k]}]" if geom.wall_segment[k] >= 0 else "origin"
+  x, y = ends[k, e]
+  _check(not len(out), maze.source, field, f"point ({x:.2f}, {y:.2f}) outside the Panda's "
+         f"reach ({REACH[0]:.2f} m <= r <= {REACH[1]:.2f} m from the base axis)")
   return geom
 
 
@@ -453,13 +453,14 @@ def generate(seed: int | np.random.Generator, *, n_segments: tuple[int, int] = (
              corner_prob: float = 0.3, line_length: tuple[float, float] = (0.06, 0.22),
              arc_radius: tuple[float, float] = (0.06, 0.15),
              arc_turn: tuple[float, float] = (30.0, 90.0), corner_turn: float = 90.0,
-             min_x: float = 0.15, max_walls: int | None = None, max_tries: int = 2000) -> Maze:
+             min_x: float = 0.15, max_walls: int | None = 40, max_tries: int = 2000) -> Maze:
   """A random valid maze by rejection sampling, deterministic in ``seed``, named ``gen-<seed>``.
 
   n_segments is an inclusive range of segment counts; the first segment is a line of at least
   0.08 m; the entry lies in the reach annulus, heading roughly tangential to it; arcs turn
   +-arc_turn deg (m, deg). Every wall endpoint also has x >= min_x (m: the maze lies in front
-  of the robot) and the maze has at most ``max_walls`` walls (scene wall slots) if given.
+  of the robot) and the maze has at most ``max_walls`` walls (scene wall slots) if given
+  (default 40, the most a shipped maze needs, so batches of generated mazes stay cheap).
   """
   rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
   name = "gen-rng" if isinstance(seed, np.random.Generator) else f"gen-{seed}"
