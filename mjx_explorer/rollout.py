@@ -111,6 +111,9 @@ def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: ja
   """The planner variant's FSM step (static choice; ``"switch"`` selects per instance)."""
   if variant == "paper":
     return planner_lib.step(state, x, f, params, dt)
+  if variant == "relaxed":  # smooth planner for jax.grad; state from relaxed.init_state
+    from mjx_explorer import relaxed
+    return relaxed.step(state, x, f, params, dt)
   from mjx_explorer import planner_robust
   if variant == "robust":
     return planner_robust.step(state, x, f, params, dt)
@@ -118,8 +121,12 @@ def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: ja
     paper = planner_lib.step(state, x, f, params, dt)
     robust = planner_robust.step(state, x, f, params, dt)
     use = params.variant > 0.5
-    return jax.tree_util.tree_map(lambda r, p: jnp.where(use, r, p), robust, paper)
-  raise ValueError(f"planner: unknown variant {variant!r} (choose paper, robust or switch)")
+    # Both variants push the same positions: take the ring buffer from one (no copy).
+    merged = jax.tree_util.tree_map(lambda r, p: jnp.where(use, r, p),
+                                    robust.replace(history=None), paper.replace(history=None))
+    return merged.replace(history=paper.history)
+  raise ValueError(f"planner: unknown variant {variant!r} (choose paper, robust, switch or "
+                   "relaxed)")
 
 
 def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
@@ -148,7 +155,12 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
 
   # Planner (Algorithms 1-2, FSM) on the planar problem.
   planned = plan_step(cfg.planner, state.planner, x[:2], f_filt[:2], params, dt)
-  plan = jax.tree_util.tree_map(lambda a, b: jnp.where(acc.done, a, b), state.planner, planned)
+  # Only x_d and the mode are frozen: selecting the whole state would copy the position
+  # ring buffer (MAX_HISTORY x 2 floats) every step.
+  plan = planned.replace(x_des=jnp.where(acc.done, state.planner.x_des, planned.x_des),
+                         mode=jnp.where(acc.done, state.planner.mode, planned.mode),
+                         n_bounces=jnp.where(acc.done, state.planner.n_bounces,
+                                             planned.n_bounces))
 
   # Self-tuning impedance (Eq. 9-12) along the motion vector x_d,t - x_d,t-1.
   motion = jnp.concatenate([plan.x_des - state.planner.x_des, jnp.zeros(1)])
