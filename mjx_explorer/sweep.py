@@ -50,8 +50,9 @@ from mjx_explorer import stats
 
 FORMAT = "mjx-explorer-sweep/1"
 ROBOTS = ("panda", "peg")
-TOP_KEYS = ("name", "seed", "instances", "chunk", "robot", "duration", "out", "params",
-            "grid", "random", "world")
+TOP_KEYS = ("name", "seed", "instances", "chunk", "robot", "duration", "planner", "out",
+            "params", "grid", "random", "world")
+PLANNERS = ("paper", "robust", "switch")
 WORLD_KEYS = ("mazes", "lateral", "heading", "friction")
 GEN_ANY = "gen:*"
 
@@ -77,6 +78,8 @@ class Config:
     lateral: start offset range, m. heading: start heading range, deg.
     friction: peg sliding-friction range, or None for the model's.
     source: the file it came from (for messages).
+    planner: ``"paper"``, ``"robust"`` or ``"switch"`` (``RolloutConfig.planner``; with
+      ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
   """
 
   name: str
@@ -94,6 +97,7 @@ class Config:
   heading: Range
   friction: Range | None
   source: str = "<config>"
+  planner: str = "paper"
 
   @property
   def n_chunks(self) -> int:
@@ -121,7 +125,7 @@ class Config:
       world["friction"] = list(self.friction)
     return {"name": self.name, "seed": self.seed, "instances": self.instances,
             "chunk": self.chunk, "robot": self.robot, "duration": self.duration,
-            "params": dict(self.params), "grid": {k: list(v) for k, v in self.grid},
+            "planner": self.planner, "params": dict(self.params), "grid": {k: list(v) for k, v in self.grid},
             "random": {k: list(v) for k, v in self.random}, "world": world}
 
   @property
@@ -214,6 +218,9 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
   robot = data.get("robot", "panda")
   if robot not in ROBOTS:
     raise _err(source, "robot", f"must be one of {', '.join(ROBOTS)}, got {robot!r}")
+  planner = data.get("planner", "paper")
+  if planner not in PLANNERS:
+    raise _err(source, "planner", f"must be one of {', '.join(PLANNERS)}, got {planner!r}")
   duration = data.get("duration", 60.0)
   if not _is_num(duration) or duration <= 0:
     raise _err(source, "duration", f"must be a number > 0 (s), got {duration!r}")
@@ -268,7 +275,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
   friction = world.get("friction")
   friction = None if friction is None else _range(friction, source, "world.friction", True)
   return Config(name, seed, instances, chunk, robot, float(duration), out, tuple(fixed.items()),
-                tuple(grid), tuple(rand), mazes, lateral, heading, friction, source)
+                tuple(grid), tuple(rand), mazes, lateral, heading, friction, source, planner)
 
 
 def load_config(path: str | Path) -> Config:
@@ -664,7 +671,7 @@ def run(config: Config, out: str | Path | None = None, quiet: bool = True,
     print(f"sweep {config.name}: {config.instances} instances ({config.n_cells} cells) in "
           f"{config.n_chunks} chunk(s) of {config.chunk}; robot {config.robot}, "
           f"{config.duration:g} s; {len(done)} chunk(s) already done -> {out}", file=sys.stderr)
-  cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration)
+  cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner)
   runner = runner_for(cfg) if todo else None
   ran, finished = [], 0
   start = time.perf_counter()
@@ -892,7 +899,7 @@ def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
   lanes = rep.config.chunk
   one = dataclasses.replace(rep.config, chunk=lanes, instances=lanes)
   cfg = rollout_lib.RolloutConfig(scene=rep.scene, duration=rep.config.duration,
-                                  trace_every=trace_every)
+                                  trace_every=trace_every, planner=rep.config.planner)
   worlds, params, keys, _ = chunk_inputs(one, rep.scene, [rep.planned], 0)
   return runner_for(cfg).run(worlds, params, keys, progress="replay " if progress else False)
 
