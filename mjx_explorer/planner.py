@@ -62,6 +62,16 @@ class PlannerState:
     count: int32, number of positions pushed so far.
     in_mode: int32, control steps since the current mode was entered.
     n_bounces: int32, number of entries into Bouncing.
+    slide: (2,) unit slide direction of the robust variant's Bouncing (planner_robust);
+      ignored by the paper's step.
+    anchor: (2,) position where the robust slide started or last reversed, m (ignored by
+      the paper's step).
+    reversals: int32, slide reversals in the current robust bounce (ignored by the paper's
+      step).
+    rev_count: int32, ``count`` at the last robust slide reversal or bounce entry (ignored
+      by the paper's step).
+    f_ref: (2,) unit contact force on entering the robust Bouncing (ignored by the paper's
+      step).
   """
 
   mode: jax.Array
@@ -76,6 +86,11 @@ class PlannerState:
   count: jax.Array
   in_mode: jax.Array
   n_bounces: jax.Array
+  slide: jax.Array
+  anchor: jax.Array
+  reversals: jax.Array
+  rev_count: jax.Array
+  f_ref: jax.Array
 
 
 def init(x0: jax.Array, heading_xy: jax.Array,
@@ -91,7 +106,8 @@ def init(x0: jax.Array, heading_xy: jax.Array,
       low_detected=jnp.bool_(False), high_detected=jnp.bool_(False),
       r_low=x0, r_high=x0, bounce_dir=jnp.zeros(2, jnp.float32),
       history=jnp.broadcast_to(x0, (history_len, 2)), count=jnp.int32(0), in_mode=jnp.int32(0),
-      n_bounces=jnp.int32(0))
+      n_bounces=jnp.int32(0), slide=heading, anchor=x0, reversals=jnp.int32(0),
+      rev_count=jnp.int32(0), f_ref=jnp.zeros(2, jnp.float32))
 
 
 def _steps(n: Any) -> jax.Array:
