@@ -14,17 +14,26 @@ No instance may finish inside the measured steps: the run is far shorter than an
 (steps * v_explore << maze length), the time limit is far away and ``f_abort`` is huge;
 the script checks that every instance ran every step and none is done.
 
-Reported: compile time (lower + compile, s), steady env-steps/s (median of ``--repeats``
-timed calls after one warm-up call), explorer/bare ratio, the XLA buffer sizes of each
-compiled program (arguments + outputs + temporaries, MiB) and, on GPU, the process's
-``peak_bytes_in_use``. ``--profile`` also times explorer variants with parts stubbed out
-(monkeypatched at trace time) to show where the explorer's extra time goes.
+Reported: compile time (lower + compile, s); steady env-steps/s (median of ``--repeats``
+rounds after one warm-up call; bare and explorer are timed in interleaved rounds so
+that both see the same background load); the explorer/bare ratio by wall time and by
+the process's CPU time (robust on a shared CPU); the XLA buffer sizes of each compiled
+program (arguments + outputs + temporaries, MiB) and XLA's cost model of one step
+(bytes accessed per instance); on GPU, the process's ``peak_bytes_in_use``.
+
+``--profile`` (or ``--profile-only``) also times explorer variants with parts stubbed
+out (module attributes monkeypatched while tracing) and with a shorter planner history,
+to show where the explorer's extra time goes; it also counts the full copies of the
+position history that the compiled step loop makes. ``--write FILE --label L`` replaces
+the sections ``L: <robot>`` (and ``L: <robot>, where the explorer's time goes``) of FILE
+and keeps the rest; ``--json`` keeps the raw numbers and ``--from-json`` re-renders them.
 
 Examples:
   python scripts/benchmark.py --robot panda --batch 1,16,64 --steps 500 \\
       --wall-geom capsule,box --write docs/BENCHMARKS.md --label "CPU (2 cores)"
   python scripts/benchmark.py --robot peg --batch 1024,4096,16384,32768 --steps 1000 \\
       --wall-geom capsule,box --profile --write docs/BENCHMARKS.md --label "GPU (1x H100)"
+  python scripts/benchmark.py --robot peg --profile-only --profile-batch 64 --repeats 7
 """
 
 from __future__ import annotations
@@ -209,13 +218,35 @@ def xla_cost(compiled) -> dict:
   return {k: float(ca[k]) for k in ("flops", "bytes accessed") if k in (ca or {})}
 
 
+_HISTORY_COPY = re.compile(r"=\s*f32\[(\d+),(\d+),2\]\{[^}]*\}\s+copy\(")
+
+
+def history_copies(compiled) -> dict | None:
+  """Full copies of (B, L >= 64, 2) float32 arrays (the planner's position history) in the
+  compiled program: ``in_loop`` counts those outside the entry computation, i.e. done
+  every step; ``once`` those in the entry computation."""
+  try:
+    text = compiled.as_text()
+  except Exception:  # noqa: BLE001
+    return None
+  counts, entry = {"in_loop": 0, "once": 0}, False
+  for line in text.splitlines():
+    if line and not line[0].isspace():
+      entry = line.startswith("ENTRY")
+    m = _HISTORY_COPY.search(line)
+    if m and int(m.group(2)) >= 64:
+      counts["once" if entry else "in_loop"] += 1
+  return counts
+
+
 def compile_program(program: Callable, args: tuple) -> dict:
   """Lowers and compiles; the compile time and the program's XLA buffer sizes."""
   t0 = time.perf_counter()
   compiled = program.lower(*args).compile()
   compile_s = time.perf_counter() - t0 + getattr(program, "lower_s", 0.0)
   return {"compiled": compiled, "args": args, "compile_s": compile_s,
-          "xla_bytes": xla_bytes(compiled), "xla_cost": xla_cost(compiled)}
+          "xla_bytes": xla_bytes(compiled), "xla_cost": xla_cost(compiled),
+          "history_copies": history_copies(compiled)}
 
 
 def measure(programs: Sequence[tuple[Callable, tuple]], env_steps: int,
@@ -248,6 +279,7 @@ def measure(programs: Sequence[tuple[Callable, tuple]], env_steps: int,
                     "env_steps_per_cpu_s": env_steps / statistics.median(e["cpu_s"]),
                     "best_env_steps_per_cpu_s": env_steps / min(e["cpu_s"]),
                     "xla_bytes": e["xla_bytes"], "xla_cost": e["xla_cost"],
+                    "history_copies": e["history_copies"],
                     "peak_bytes": e["peak_bytes"], "out": out})
   return results
 
@@ -395,14 +427,14 @@ def _rate(x: float) -> str:
   return f"{x / 1e6:,.2f} M" if x >= 1e6 else f"{x / 1e3:,.1f} k" if x >= 1e3 else f"{x:,.0f}"
 
 
-def table(rows: Sequence[dict]) -> str:
+def table(rows: Sequence[dict], gpu: bool) -> str:
+  """The main markdown table; ``gpu``: leave out the CPU-time ratio (meaningless there)."""
   head = ("| robot | walls | batch | steps | bare compile (s) | bare env-steps/s "
           "| explorer compile (s) | explorer env-steps/s | explorer / bare "
           "| explorer / bare (CPU time) | XLA buffers bare / explorer (MiB) "
-          "| peak device mem (MiB) |\n"
-          "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| XLA KB / step bare / explorer | peak device mem (MiB) |\n"
+          "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
   lines = [head]
-  gpu = on_gpu()  # host CPU time says nothing about GPU work
   for r in rows:
     b, e = r["bare"], r["explorer"]
     lines.append(
@@ -410,8 +442,16 @@ def table(rows: Sequence[dict]) -> str:
         f"| {b['compile_s']:.1f} | {_rate(b['env_steps_per_s'])} "
         f"| {e['compile_s']:.1f} | {_rate(e['env_steps_per_s'])} | {r['ratio']:.2f} "
         f"| {'-' if gpu else format(r['ratio_cpu_time'], '.2f')} "
-        f"| {_mib(b['xla_bytes'])} / {_mib(e['xla_bytes'])} | {_mib(e['peak_bytes'])} |")
+        f"| {_mib(b['xla_bytes'])} / {_mib(e['xla_bytes'])} "
+        f"| {_kb(b, r['batch'])} / {_kb(e, r['batch'])} | {_mib(e['peak_bytes'])} |")
+  lines += ["", "XLA KB / step: bytes accessed by one step of the compiled program per "
+            "instance (XLA's cost model; exact, unaffected by other load)."]
   return "\n".join(lines)
+
+
+def _copies(r: dict) -> str:
+  c = r.get("history_copies")
+  return "-" if c is None else str(c["in_loop"])
 
 
 def _kb(r: dict, batch: int) -> str:
@@ -439,13 +479,16 @@ def profile_table(p: dict) -> str:
       "'saves' is the full explorer's time per env-step minus the variant's, 'share of "
       "gap' divides it by (full - bare). Parts are not additive: XLA fuses across them. "
       "'KB / step' is XLA's cost model of the compiled program (bytes accessed by one loop "
-      "iteration, per instance): exact, unaffected by other load.",
+      "iteration, per instance): exact, unaffected by other load. 'copies' counts full "
+      "copies of the (B, L, 2) position history inside the step loop of the compiled "
+      "program.",
       "",
       f"| variant | env-steps/s (wall, median) | vs bare | us / env-step | saves (us) "
-      "| share of gap | KB / step | compile (s) | what is stubbed |",
-      "|---|---:|---:|---:|---:|---:|---:|---:|---|",
+      "| share of gap | KB / step | copies | compile (s) | what is stubbed |",
+      "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
       f"| bare MJX step | {_rate(p['bare']['env_steps_per_s'])} | 1.00 | {bare_us:.2f} | - | - "
-      f"| {_kb(p['bare'], p['batch'])} | {p['bare']['compile_s']:.1f} | (a): mjx.step only |"]
+      f"| {_kb(p['bare'], p['batch'])} | {_copies(p['bare'])} | {p['bare']['compile_s']:.1f} "
+      "| (a): mjx.step only |"]
   for v in p["variants"]:
     us = 1e6 / v[key]
     base = v is p["variants"][0]
@@ -453,7 +496,8 @@ def profile_table(p: dict) -> str:
     saves = "-" if base else f"{full_us - us:.2f}"
     lines.append(f"| {v['variant']} | {_rate(v['env_steps_per_s'])} "
                  f"| {bare_us / us:.2f} | {us:.2f} "
-                 f"| {saves} | {share} | {_kb(v, p['batch'])} | {v['compile_s']:.1f} "
+                 f"| {saves} | {share} | {_kb(v, p['batch'])} | {_copies(v)} "
+                 f"| {v['compile_s']:.1f} "
                  f"| {v['what']} |")
   return "\n".join(lines)
 
@@ -489,9 +533,9 @@ def _git_commit() -> str:
   return head + (f" + {n} modified file(s)" if n else "")
 
 
-def load_summary() -> str:
+def load_summary(gpu: bool) -> str:
   """The other processes' share of the CPUs just before the timed rounds."""
-  if on_gpu():
+  if gpu:
     return "not measured (GPU timings)"
   if not BUSY_SAMPLES:
     return "not measured"
@@ -522,7 +566,7 @@ def section(key: str, title: str, env: dict, command: str, setup: str, body: str
       f"mujoco-mjx {env['mujoco_mjx']}, Python {env['python']}",
       f"- XLA_FLAGS: `{env['xla_flags'] or '(none)'}`",
       f"- date: {env['date']}; code: {env['commit']}",
-      f"- background load: {load_summary()}",
+      f"- background load: {load_summary(env['platform'] != 'cpu')}",
       f"- command: `{command}`",
       f"- setup: {setup}",
       "",
@@ -593,8 +637,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--write", type=Path, default=None, help="markdown file to update")
   p.add_argument("--label", default=None, help="section label in --write (e.g. 'CPU (2 cores)')")
   p.add_argument("--json", type=Path, default=None, help="write the raw numbers here")
+  p.add_argument("--from-json", type=Path, default=None,
+                 help="measure nothing: print (and --write) the tables of an earlier --json")
   args = p.parse_args(argv)
-  if args.write is not None and not args.label:
+  if args.write is not None and not args.label and args.from_json is None:
     p.error("--write needs --label")
   args.wall_geom = [g for g in args.wall_geom.split(",") if g]
   for g in args.wall_geom:
@@ -607,6 +653,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
   args = parse_args(argv)
+  if args.from_json is not None:
+    return rerender(args)
   global WAIT_IDLE_S
   WAIT_IDLE_S = args.wait_idle
   if args.batch is None:
@@ -643,29 +691,7 @@ def main(argv: Sequence[str] | None = None) -> int:
       pb = args.profile_batch or max(args.batch)
       print(f"  profile at batch {pb}:", flush=True)
       prof = profile(sc, pb, args.repeats)
-  if rows:
-    print()
-    print(table(rows))
-  if prof is not None:
-    print()
-    print(profile_table(prof))
-  if args.write is not None:
-    blocks = []
-    if rows:
-      blocks.append((f"{args.label} / {args.robot}", f"{args.label}: {args.robot}",
-                     table(rows)))
-    if prof is not None:
-      blocks.append((f"{args.label} / {args.robot} / profile",
-                     f"{args.label}: {args.robot}, where the explorer's time goes",
-                     profile_table(prof)))
-    setup = (f"explorer = rollout.advance, planner '{args.planner}', self-tuning profile "
-             f"(f_abort 1e6), trace_every 0, one block of {args.steps} steps; mazes "
-             f"{', '.join(args.mazes)} cycled over the batch; "
-             f"{'perturbed' if args.perturb else 'centred'} starts; {args.repeats} timed "
-             "rounds after a warm-up")
-    for key, title, body in blocks:
-      write_section(args.write, key, section(key, title, env, command, setup, body))
-      print(f"wrote section '{title}' of {args.write}")
+  report(args, env, command, rows, prof, args.write, args.label)
   if args.json is not None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(_jsonable(
@@ -673,6 +699,45 @@ def main(argv: Sequence[str] | None = None) -> int:
             k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
          "rows": rows, "profile": prof}), indent=1) + "\n")
     print(f"wrote {args.json}")
+  return 0
+
+
+def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict],
+           prof: dict | None, write: Path | None, label: str | None) -> None:
+  """Prints the tables and, with ``write``, updates the run's sections of that file."""
+  gpu = env["platform"] != "cpu"
+  if rows:
+    print()
+    print(table(rows, gpu))
+  if prof is not None:
+    print()
+    print(profile_table(prof))
+  if write is None:
+    return
+  blocks = []
+  if rows:
+    blocks.append((f"{label} / {run.robot}", f"{label}: {run.robot}", table(rows, gpu)))
+  if prof is not None:
+    blocks.append((f"{label} / {run.robot} / profile",
+                   f"{label}: {run.robot}, where the explorer's time goes",
+                   profile_table(prof)))
+  setup = (f"explorer = rollout.advance, planner '{getattr(run, 'planner', 'paper')}', "
+           f"self-tuning profile (f_abort 1e6), trace_every 0, one block of {run.steps} "
+           f"steps; mazes {', '.join(run.mazes)} cycled over the batch; "
+           f"{'perturbed' if run.perturb else 'centred'} starts; {run.repeats} timed rounds "
+           "after a warm-up")
+  for key, title, body in blocks:
+    write_section(write, key, section(key, title, env, command, setup, body))
+    print(f"wrote section '{title}' of {write}")
+
+
+def rerender(args: argparse.Namespace) -> int:
+  """``--from-json``: the tables and sections of an earlier run, without measuring."""
+  data = json.loads(args.from_json.read_text())
+  run = argparse.Namespace(**data["args"])
+  BUSY_SAMPLES[:] = data.get("busy_before_rounds", [])
+  report(run, data["environment"], data["command"], data["rows"], data["profile"],
+         args.write, args.label or run.label)
   return 0
 
 
