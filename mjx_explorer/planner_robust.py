@@ -1,43 +1,58 @@
 """Robust variant of the interaction planner: the paper's FSM with census-driven rules.
 
 Same interface, state and ``Params`` as ``planner.step`` (Algorithms 1-2 and the FSM of
-Sec. III-C, Eq. 18) and still haptic only: the planner sees the actual planar position
-``x`` (2,), m, and the sensed force estimate ``f`` (2,), N (the force the environment
-applies to the peg, pointing away from the contact). The failure census of the literal
-planner (``scripts/census.py``, docs/ROBUSTNESS.md) names the classes each rule answers:
+Sec. III-C, Eq. 18), and still haptic only: the planner sees the actual planar position
+``x`` (2,), m, its own past positions, and the sensed force estimate ``f`` (2,), N (the
+force the environment applies to the peg, pointing away from the contact). The failure
+census of the literal planner (``scripts/census.py``, docs/ROBUSTNESS.md; floating peg,
+paper parameters) names the classes each rule answers:
 
+  R0 no recoil turn (Exploration) -- "timeout: shuttling", "abort: after turning back".
+     Hitting a wall head-on, the compliant peg is pushed back a fraction of a mm between
+     the F_th_low and F_th_high detections, so Algorithm 1's r_hat_nd = unit(r_high - r_low)
+     points backwards and the peg runs back to the entry, and again. An r_hat_nd with
+     r_hat_nd . d < 0 is rejected (the direction is kept: the stuck detector and Bouncing
+     handle the head-on wall).
   R1 steer along the contact (Exploration) -- "abort: wall-following". Algorithm 1 sets
-     the direction once per contact (at F_th_high) and then locks it while |F| >= F_th_low,
-     so on a wall that turns towards the peg (the outer wall of an arc, the wall after a
-     bounce) x_d keeps sinking into the wall and the force climbs to f_abort. While
-     |F| >= F_th_high the direction loses its component into the sensed contact normal
-     n = -F/|F| and leaves the wall at a small peel angle: d <- unit(unit(d - (d.n) n)
-     - PEEL n). A head-on contact (tangent part < MIN_TANGENT) is left alone: that is the
-     case the stuck detector and Bouncing are for.
-  R2 force leash (all moving modes) -- "abort: *" (every abort is a force that kept
-     rising). Above F_th_high, x_d retreats along F/|F| at up to v_constB: full speed once
-     |F| exceeds F_th_high by (F_th_high - F_th_low). The planner never commands much more
-     than F_th_high into a rigid wall, whatever direction it holds.
-  R3 slide instead of a fixed (alpha, beta) (Bouncing) -- "abort: corner bounce". On
-     entering Bouncing the motion is a unit slide s = +-t, t = perp(F/|F|), tangent to the
-     contact, plus a small DETACH part along F/|F|. The side is that of the motion trend
-     r_trend = x_t - x_{t-m} (forward, away from where it came from) when the trend has a
-     clear tangent part, else the side of the paper's (alpha, beta), else +t. While
-     Bouncing the slide is kept tangent to the current contact (its part into the sensed
-     normal is removed), so it follows the wall it slides on.
-  R4 reverse when blocked (Bouncing) -- "abort: corner bounce", "timeout: oscillation".
-     If the force opposes the slide (its part along -s at least BLOCK_COS of |F|, with
-     |F| >= F_th_high: a wall ahead) or the peg has not moved R_th in h steps since the
-     slide started or last reversed, the slide reverses (at most MAX_REVERSALS times).
-     At an L corner whose side Algorithm 2 cannot tell (the force has no component along
-     the turn), the wrong side is blocked after a few mm by the outer wall and the slide
-     turns to the free side.
-  R5 bounce exit by distance (Bouncing -> Exploration hysteresis) -- "timeout: oscillation",
-     "timeout: stuck". The paper leaves Bouncing as soon as |F| < F_th_low, which with
-     R2/R3 would happen a few mm into the slide, before a blocked side is found. The robust
-     FSM leaves Bouncing once the peg has slid D_FREE along s since the slide started or
-     last reversed, or after BOUNCE_MAX s, or after MAX_REVERSALS reversals; Exploration
-     then continues along s (after MAX_REVERSALS: along F/|F|, away from the contact).
+     the direction once per contact (at F_th_high) and locks it while |F| >= F_th_low, so on
+     a wall that turns towards the peg (the outer wall of an arc) x_d sinks ever deeper into
+     the wall and the force climbs to f_abort. While |F| >= F_th_high the direction loses
+     its part into the contact normal n = -F_n/|F_n| and leaves the wall at a peel angle:
+     d <- unit(unit(d - (d.n) n) - PEEL n); the steered direction is kept, so the rule
+     re-arms every step of the contact. A head-on contact (tangent part < MIN_TANGENT) is
+     left to the stuck detector and Bouncing.
+  R2 force leash (Exploration and Bouncing) -- every abort class: all of them are a force
+     that kept rising. Above F_th_high, x_d retreats along the contact normal at up to
+     v_constB (full speed from |F| = 2 F_th_high - F_th_low), so the planner never commands
+     much more than F_th_high into a rigid wall, whatever direction it holds.
+  R3 slide instead of a fixed (alpha, beta) (Bouncing) -- "abort: bounce into a wall". On
+     entering Bouncing the motion is a unit slide s = +-perp(F_n/|F_n|) along the contact,
+     plus a DETACH part away from it. The side: that of the exploration direction, the
+     motion trend x_t - x_{t-m} or the long trend (R7) where one has a clear tangent part
+     (forward, away from where it came from), else the side of the paper's (alpha, beta).
+     While Bouncing and slipping, the slide is kept tangent to the current contact.
+  R4 redirect when blocked (Bouncing) -- "abort: bounce into a wall", "abort: after
+     turning back". At an L corner whose turn the force cannot tell (the end wall pushes
+     straight back), the paper's side is a coin toss and its fixed direction then pushes
+     into the outer wall. When the force opposes the slide (its part along -s >= BLOCK_COS
+     |F| with |F| >= F_th_low: a wall ahead) the slide reverses (head-on block) or turns
+     along the blocking wall (oblique block); when the peg has not moved R_th in h steps
+     it reverses. At most MAX_REVERSALS redirections per bounce.
+  R5 bounce exit by distance (Bouncing -> Exploration hysteresis) -- "abort: bounce into
+     a wall". The paper leaves Bouncing only when |F| < F_th_low; with a fixed direction
+     into a wall that never comes, and with R2/R3 it would come a few mm into the slide,
+     before a blocked side is found. The robust FSM leaves Bouncing once the peg has slid
+     D_FREE along s since the slide started or was redirected, or after BOUNCE_MAX s, or
+     after MAX_REVERSALS redirections (then ``escape``: across the slide, forward);
+     Exploration continues along s.
+  R6 friction-free contact normal (all rules that use the force direction) -- found while
+     building R1/R3: sliding, the sensed force leans up to atan(mu) off the wall normal
+     (friction against the slip), which would steer the peg off the wall across the channel
+     and make friction look like a wall ahead. F_n removes from F the part opposing the
+     measured slip, at most MU_MAX times the rest.
+  R7 do not turn back (all direction choices) -- "abort: after turning back". A choice that
+     points more than 120 deg away from the long trend (the net motion over the whole 4 s
+     position history, when >= LONG_MIN) is refused or replaced.
 
 Transitions into Bouncing (stuck, Eq. 18) and Error (|F| > f_abort, absorbing) are the
 paper's. Every function is single-instance and pure; callers ``vmap``/``jit``.
@@ -95,9 +110,6 @@ MU_MAX = 0.8
 """R6: largest friction coefficient assumed when removing friction from the force."""
 VEL_MIN = 1e-4
 """R6: slip (m over VEL_LAG steps, 5 mm/s) below which the peg counts as at rest."""
-
-_ZERO = (0.0, 0.0)
-
 
 def perp(v: jax.Array) -> jax.Array:
   """v rotated by +90 deg (2,)."""

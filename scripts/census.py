@@ -571,8 +571,8 @@ def cmd_examples(args) -> int:
     entry = {"class": row["class"], "census_row": i, "case": row["case"], "png": png.name}
     for c, r, k in zip(cases, results, range(2)):
       name = "paper" if c.variant == 0 else "robust"
-      entry[name] = {key: r[key] for key in ("outcome", "ct", "duration", "f_avg", "n_bounces",
-                                             "progress")}
+      entry[name] = {key: _brief(r).get(key, r[key]) for key in (
+          "outcome", "ct", "duration", "f_avg", "n_bounces", "progress")}
       if r["outcome"] != "success":
         entry[name]["class"] = classify(c, r, traces[k])[0]
     record.append(entry)

@@ -335,18 +335,21 @@ def test_fsm_bounce_ends_by_distance_not_by_force():
 
 
 def test_fsm_bounce_time_limit():
+  """Creeping along the slide (never D_FREE, never blocked, R_th tiny so never stuck):
+  Bouncing ends after BOUNCE_MAX s."""
   s = _stuck_then((-8.0, -0.3))
   n = int(round(robust.BOUNCE_MAX / DT))
-  # Slowly moving along the slide (no redirect), never D_FREE: Bouncing ends after BOUNCE_MAX.
-  slide = np.asarray(s.slide)
-  xs = [tuple(1e-6 * k * slide + np.array([0.0, 0.0])) for k in range(1, n + 2)]
-  state = s
-  fstep = jax.jit(robust.step)
-  modes = []
-  for k, x in enumerate(xs):
-    state = fstep(state, _a(x), _a((-1.0, 0.0)), P.replace(r_th=jnp.float32(1e-9)), DT)
-    modes.append(int(state.mode))
-  assert modes[n - 2] == planner.BOUNCE and modes[-1] == planner.EXPLORE
+  p = P.replace(r_th=jnp.float32(1e-9))
+  xs = jnp.asarray(1e-6 * np.arange(1, n + 3)[:, None] * np.asarray(s.slide)[None, :],
+                   jnp.float32)
+
+  def one(state, x):
+    state = robust.step(state, x, _a((-1.0, 0.0)), p, DT)
+    return state, state.mode
+
+  _, modes = jax.jit(lambda st, xs: jax.lax.scan(one, st, xs))(s, xs)
+  modes = np.asarray(modes)
+  assert np.all(modes[:n - 2] == planner.BOUNCE) and modes[-1] == planner.EXPLORE
 
 
 def test_fsm_error_as_paper():

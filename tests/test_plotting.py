@@ -181,3 +181,47 @@ def test_before_after_renders(tmp_path):
   assert [p.get_height() for p in fig.axes[0].patches] == [30.0, 22.0]
   plotting.save(fig, tmp_path / "ba.png")
   assert_png(tmp_path / "ba.png")
+
+
+# ------------------------------------------------------------------------------ rendering
+
+
+@pytest.fixture(scope="module")
+def recording():
+  from mjx_explorer import experiment, params, render
+  inst = experiment.Instance("l_corner", lateral=0.002, seed=3)
+  cfg = rollout.RolloutConfig(scene=experiment.scene_for([inst], robot="peg"), duration=0.6)
+  return render.record(cfg, inst, params.make("self-tuning"), every=100, segment=0.3), cfg, inst
+
+
+def test_render_record_replays_the_runner(recording):
+  """The recording's rows are the runner's trace at the same steps; qpos is the peg's pose."""
+  from mjx_explorer import experiment, params
+  rec, cfg, inst = recording
+  assert len(rec) == 6 and rec.qpos.shape == (6, 3)
+  traced = rollout.RolloutConfig(scene=cfg.scene, duration=cfg.duration, trace_every=100)
+  _, trace = experiment.Runner(traced, segment=0.3).run(
+      experiment.worlds(cfg.scene, [inst]), params.make("self-tuning"), experiment.keys([inst]))
+  n = len(rec)  # the runner runs whole segments of 500 steps: compare the first rows
+  np.testing.assert_allclose(rec.trace.t, trace.t[:n], atol=1e-9)
+  np.testing.assert_allclose(rec.trace.x, trace.x[:n], atol=1e-5)
+  np.testing.assert_allclose(rec.trace.x_des, trace.x_des[:n], atol=1e-5)
+  # The floating peg's qpos is its tcp one step later: within a step's travel of x.
+  np.testing.assert_allclose(rec.qpos[:, :2], rec.trace.x[:, 0, :2], atol=1e-3)
+  assert np.all(rec.trace.x[1:, 0, 0] > rec.trace.x[:-1, 0, 0])  # moving along +x
+
+
+def test_render_frames_or_skip(recording, tmp_path):
+  from mjx_explorer import render
+  ok, why = render.available()
+  if not ok:
+    assert "MUJOCO_GL" in why  # one clear line saying what to set
+    pytest.skip(why)
+  rec = recording[0]
+  frames = render.frames(rec, width=160, height=120, stride=2, label="test")
+  assert len(frames) == 3 and frames[0].shape == (120, 160, 3) and frames[0].dtype == np.uint8
+  assert frames[0].std() > 5 and not np.array_equal(frames[0], frames[-1])  # the peg moved
+  plain = render.frames(rec, width=160, height=120, stride=6, ellipsoid=False, force=False)
+  assert not np.array_equal(plain[0], frames[0])  # the ellipsoid is drawn
+  path = render.write_video(frames, tmp_path / "v.gif", fps=5)
+  assert path.stat().st_size > 1000
