@@ -313,6 +313,51 @@ def bench_one(sc: Scene, batch: int, repeats: int) -> dict:
           "check": check}
 
 
+def mujoco_c(sc: Scene, mazes: Sequence[str], batch: int, steps: int, repeats: int,
+             nthread: int) -> dict:
+  """(c): MuJoCo C, ``mujoco.rollout`` on ``nthread`` threads, the same scene and batch.
+
+  Open loop with each instance's constant gravity-compensation command (no controller: the
+  cheapest thing C can do, so the comparison favours C); one C model per maze (the maze is
+  compiled in), cycled over the batch like the MJX instances.
+  """
+  from mujoco import rollout as c_rollout  # noqa: PLC0415 (optional at import)
+  insts = instances(mazes, False)
+  worlds = [jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), sc.worlds)
+            for i in range(len(insts))]
+  models = [scene_lib.c_model(sc.scene, w) for w in worlds]
+  for mc in models:
+    mc.opt.timestep = sc.cfg.dt
+  states, ctrls = [], []
+  for mc, w in zip(models, worlds):
+    d = mujoco.MjData(mc)
+    d.qpos[:] = w.qpos0
+    d.ctrl[:w.ctrl0.shape[0]] = w.ctrl0
+    mujoco.mj_forward(mc, d)
+    st = np.empty(mujoco.mj_stateSize(mc, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(mc, d, st, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    states.append(st)
+    ctrls.append(d.ctrl.copy())
+  idx = np.arange(batch) % len(models)
+  model_b = [models[i] for i in idx]
+  state_b = np.stack([states[i] for i in idx])
+  ctrl_b = np.stack([ctrls[i] for i in idx])[:, None, :]
+  datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+  out_state = np.empty((batch, steps, state_b.shape[1]))
+  def call():
+    c_rollout.rollout(model_b, datas, state_b, ctrl_b, nstep=steps, state=out_state,
+                      persistent_pool=True)
+  call()  # warm-up (thread pool)
+  times = []
+  for _ in range(repeats):
+    t0 = time.perf_counter()
+    call()
+    times.append(time.perf_counter() - t0)
+  median = statistics.median(times)
+  return {"batch": batch, "steps": steps, "nthread": nthread, "times_s": times,
+          "env_steps_per_s": batch * steps / median}
+
+
 # ----------------------------------------------------------------------------- profile
 
 
@@ -446,6 +491,18 @@ def table(rows: Sequence[dict], gpu: bool) -> str:
         f"| {_kb(b, r['batch'])} / {_kb(e, r['batch'])} | {_mib(e['peak_bytes'])} |")
   lines += ["", "XLA KB / step: bytes accessed by one step of the compiled program per "
             "instance (XLA's cost model; exact, unaffected by other load)."]
+  c_rows = [r for r in rows if "mujoco_c" in r]
+  if c_rows:
+    lines += ["", "MuJoCo C on the same scene and batch (`mujoco.rollout`, open loop with the "
+              "constant gravity-compensation command: no controller, no planner), measured in "
+              "the same run:", "",
+              "| batch | C threads | MuJoCo C env-steps/s | explorer / MuJoCo C "
+              "| bare MJX / MuJoCo C |", "|---:|---:|---:|---:|---:|"]
+    for r in c_rows:
+      c = r["mujoco_c"]["env_steps_per_s"]
+      lines.append(f"| {r['batch']} | {r['mujoco_c']['nthread']} | {_rate(c)} "
+                   f"| {r['explorer']['env_steps_per_s'] / c:.2f} "
+                   f"| {r['bare']['env_steps_per_s'] / c:.2f} |")
   return "\n".join(lines)
 
 
@@ -637,6 +694,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--write", type=Path, default=None, help="markdown file to update")
   p.add_argument("--label", default=None, help="section label in --write (e.g. 'CPU (2 cores)')")
   p.add_argument("--json", type=Path, default=None, help="write the raw numbers here")
+  p.add_argument("--mujoco-c", type=int, default=0,
+                 help="also time MuJoCo C (mujoco.rollout) on this many threads (-1: all cores)")
   p.add_argument("--from-json", type=Path, default=None,
                  help="measure nothing: print (and --write) the tables of an earlier --json")
   args = p.parse_args(argv)
@@ -681,12 +740,17 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"(setup {time.perf_counter() - t0:.1f} s)", flush=True)
     for batch in ([] if args.profile_only else args.batch):
       r = bench_one(sc, batch, args.repeats)
+      if args.mujoco_c:
+        nthread = os.cpu_count() if args.mujoco_c < 0 else args.mujoco_c
+        r["mujoco_c"] = mujoco_c(sc, args.mazes, batch, args.steps, args.repeats, nthread)
       rows.append(r)
       print(f"  batch {batch:>6}: bare {_rate(r['bare']['env_steps_per_s'])} "
             f"(compile {r['bare']['compile_s']:.1f} s), explorer "
             f"{_rate(r['explorer']['env_steps_per_s'])} (compile "
             f"{r['explorer']['compile_s']:.1f} s), ratio {r['ratio']:.2f}, "
-            f"check {r['check']}", flush=True)
+            f"check {r['check']}"
+            + (f", MuJoCo C {_rate(r['mujoco_c']['env_steps_per_s'])}" if "mujoco_c" in r
+               else ""), flush=True)
     if args.profile and geom == profile_geom:
       pb = args.profile_batch or max(args.batch)
       print(f"  profile at batch {pb}:", flush=True)

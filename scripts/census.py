@@ -42,6 +42,7 @@ from mjx_explorer import scene as scene_lib
 from mjx_explorer import stats
 
 SHIPPED = ("l_corner", "maze1", "maze2", "maze3")
+TRACE_KEYS = ("t", "x", "x_des", "f_est", "f_true", "mode", "u1")
 PROFILES = tuple(params_lib.PROFILES)
 EXPLORE, BOUNCE, ERROR = planner_lib.EXPLORE, planner_lib.BOUNCE, planner_lib.ERROR
 
@@ -76,6 +77,15 @@ def family(spec: str) -> str:
     return spec
   kinds = {s.kind for s in maze_lib.generate(int(spec[4:])).segments}
   return "gen-corner" if "corner" in kinds else "gen-smooth"
+
+
+def degenerate(case: Case) -> bool:
+  """Whether the start already counts as past the exit (a generated U-turn whose exit lies
+  beside its entry, within the 4 half-widths of the success test): such an instance
+  "succeeds" at t = 0 and is left out of the comparison."""
+  geom = experiment.geometry(case.maze)
+  x0, _ = scene_lib.start_pose(geom, case.lateral, case.heading)
+  return bool(maze_lib.is_past_exit(geom, x0[:2]))
 
 
 def sample_cases(rng: np.random.Generator, mazes: list[str], profiles=PROFILES,
@@ -390,7 +400,7 @@ def cmd_reclassify(args) -> int:
   data = json.loads((folder / name).read_text())
   z = np.load(folder / "traces.npz")
   for i, row in enumerate(data["rows"]):
-    if row["outcome"] != "success":
+    if row["outcome"] != "success" and f"{i}_x" in z:
       tr = {k: z[f"{i}_{k}"] for k in ("t", "x", "x_des", "f_est", "f_true", "mode")}
       row["class"], row["info"] = classify(Case(**row["case"]), row, tr)
   data["classes"] = CLASSES
@@ -467,25 +477,45 @@ def cmd_compare(args) -> int:
   print(f"compare: {len(base)} fresh instances x (paper, robust) = {len(cases)} cases", flush=True)
   t0 = time.time()
   keep = lambda r: r["outcome"] != "success"  # noqa: E731
+  # Resume: rows (and failure traces) of an interrupted run of the same command are kept.
+  prior: dict[str, tuple[dict, dict | None]] = {}
+  if (out / "compare.json").exists():
+    old = json.loads((out / "compare.json").read_text())["rows"]
+    z = np.load(out / "traces.npz") if (out / "traces.npz").exists() else {}
+    for i, row in enumerate(old):
+      tr = {k: z[f"{i}_{k}"] for k in TRACE_KEYS if f"{i}_{k}" in z} or None
+      prior[json.dumps(row["case"], sort_keys=True)] = (row, tr)
+  todo = [c for c in cases if json.dumps(dataclasses.asdict(c), sort_keys=True) not in prior]
+  print(f"  {len(cases) - len(todo)} cases kept from an earlier run, {len(todo)} to run",
+        flush=True)
 
   def save(results, traces, final=False):
-    rows = []
-    for i, (c, r) in enumerate(zip(cases, results)):
-      if r is None:
-        continue
-      row = {"case": dataclasses.asdict(c), "family": family(c.maze), **_brief(r)}
-      if r["outcome"] != "success":
-        row["class"], row["info"] = classify(c, r, traces[i])
+    rows, trs = [], {}
+    new = {json.dumps(dataclasses.asdict(c), sort_keys=True): i for i, c in enumerate(todo)}
+    for c in cases:
+      key = json.dumps(dataclasses.asdict(c), sort_keys=True)
+      if key in prior:
+        row, tr = prior[key]
+      else:
+        i = new[key]
+        r = results[i]
+        if r is None:
+          continue
+        row, tr = {"case": dataclasses.asdict(c), "family": family(c.maze), **_brief(r)}, None
+        if r["outcome"] != "success":
+          tr = traces[i]
+          row["class"], row["info"] = classify(c, r, tr)
+      if tr is not None:
+        trs[len(rows)] = tr
       rows.append(row)
     (out / "compare.json").write_text(json.dumps(
         {"rows": rows, "seconds": time.time() - t0, "robot": args.robot, "seed": args.seed,
          "complete": final, "device": str(jax.devices()[0])}, indent=1))
-    if final:
-      np.savez_compressed(out / "traces.npz", **{f"{i}_{k}": v for i, tr in traces.items()
-                                                 for k, v in tr.items()})
+    np.savez_compressed(out / "traces.npz", **{f"{i}_{k}": v for i, tr in trs.items()
+                                               for k, v in tr.items()})
     return rows
 
-  results, traces = run_cases(cases, "switch", args.trace_every, args.batch, keep_trace=keep,
+  results, traces = run_cases(todo, "switch", args.trace_every, args.batch, keep_trace=keep,
                               log=lambda s: print(s, flush=True), robot=args.robot,
                               checkpoint=save)
   rows = save(results, traces, final=True)
@@ -508,8 +538,12 @@ def compare_tables(rows: list[dict]) -> str:
   """Markdown: per family x profile x variant outcomes (Wilson 95 %), CT/ED/F_avg on the
   instances both variants complete, then failure classes per variant."""
   pair: dict[tuple, dict[int, dict]] = {}
+  left_out = set()
   for r in rows:
     c = r["case"]
+    if degenerate(Case(**c)):
+      left_out.add(c["maze"])
+      continue
     key = (c["maze"], c["lateral"], c["heading"], c["friction"], c["seed"], c["profile"],
            c["noise_std"])
     pair.setdefault(key, {})[c["variant"]] = r
@@ -533,6 +567,22 @@ def compare_tables(rows: list[dict]) -> str:
           f"{cnt['timeout']} | {len(both)} | {_mean(v[var]['ct'] for v in both)} | "
           f"{_mean(v[var]['ed'] for v in both)} | {_mean(v[var]['f_avg'] for v in both)} | "
           f"{_mean(v[var]['f_avg_true'] for v in both)} |")
+  if left_out:
+    lines += ["", f"Left out (start already past the exit, see ``degenerate``): "
+              f"{', '.join(sorted(left_out))}."]
+  lines += ["", "| group (both variants succeed) | n | F_avg paper (N) | F_avg robust (N) | "
+            "ratio of means | median per-instance ratio | robust F_avg <= 1.1 x paper |",
+            "|---|---|---|---|---|---|---|"]
+  for fam, prof in groups:
+    both = [v for k, v in pair.items() if k[5] == prof and len(v) == 2
+            and v[0]["outcome"] == "success" and v[1]["outcome"] == "success" and (
+                v[0]["family"] == fam or (fam == "gen (all)" and v[0]["family"].startswith("gen")))]
+    if both:
+      a = np.array([v[0]["f_avg"] for v in both])
+      b = np.array([v[1]["f_avg"] for v in both])
+      lines.append(f"| {fam} {prof} | {len(both)} | {a.mean():.2f} | {b.mean():.2f} | "
+                   f"{b.mean() / a.mean():.2f} | {np.median(b / a):.2f} | "
+                   f"{int(np.sum(b <= 1.1 * a))}/{len(both)} |")
   lines += ["", "| failure class | paper | robust |", "|---|---|---|"]
   for cls in CLASSES:
     a = sum(r.get("class") == cls and r["case"]["variant"] == 0 for r in rows)

@@ -7,13 +7,16 @@ export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
+GPU_NAME=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | sed 's/NVIDIA //')
+BENCH_BATCH=${BENCH_BATCH:-1024,4096,16384}
 cli() { python3 -m mjx_explorer.cli "$@"; }
 for job in "$@"; do
   start=$(date +%s)
   case "$job" in
-    bench) python3 scripts/benchmark.py --robot panda --batch 1024,4096,16384 --steps 1000 \
-             --repeats 3 --wall-geom capsule --write docs/BENCHMARKS.md --label "GPU (H100)" \
-             --json "$OUT/bench.json" && cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
+    bench) python3 scripts/benchmark.py --robot panda --batch "$BENCH_BATCH" --steps 1000 \
+             --repeats 3 --wall-geom capsule --mujoco-c -1 --write docs/BENCHMARKS.md \
+             --label "GPU (1x $GPU_NAME)" --json "$OUT/bench.json" &&
+             cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     sweep) cli sweep examples/sweep_gpu.toml --out /tmp/sweep_gpu --quiet &&
              cp /tmp/sweep_gpu/summary.md "$OUT/sweep_gpu_summary.md" &&
              gzip -c /tmp/sweep_gpu/results.csv > "$OUT/sweep_gpu_results.csv.gz" ;;
