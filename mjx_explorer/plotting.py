@@ -273,10 +273,19 @@ def _fmt_level(v: Any) -> str:
 def levels(values: np.ndarray, bins: int = 5, max_levels: int = 10
            ) -> tuple[list[str], np.ndarray]:
   """(labels, level index per value): the distinct values if at most ``max_levels`` (numbers
-  sorted), else ``bins`` equal-width bins of a numeric column (labels ``lo-hi``)."""
+  sorted), else ``bins`` equal-width bins of a numeric column (labels ``lo-hi``); a text
+  column with more distinct values keeps the ``max_levels - 1`` most frequent and groups the
+  rest as ``other``."""
   values = np.asarray(values)
   uniq = list(dict.fromkeys(values.tolist()))
   numeric = values.dtype != object
+  if not numeric and len(uniq) > max_levels:
+    names, counts = np.unique(values.astype(str), return_counts=True)
+    keep = set(names[np.argsort(-counts, kind="stable")[:max_levels - 1]].tolist())
+    kept = [v for v in uniq if v in keep]
+    where = {v: j for j, v in enumerate(kept)}
+    idx = np.array([where.get(v, len(kept)) for v in values.tolist()], int)
+    return [str(v) for v in kept] + ["other"], idx
   if len(uniq) <= max_levels or not numeric:
     if numeric:
       uniq = sorted(uniq)

@@ -5,22 +5,24 @@ Every threshold test of ``planner.py`` becomes a sigmoid gate of temperature T,
   g(a >= b) = sigmoid((a - b) / (T s)),   g(a < b) = 1 - g(a >= b),
 
 with s the scale of the quantity compared (``F_SCALE`` 1 N for forces, ``R_SCALE`` 1 mm for the
-stuck distance of Eq. 18, ``STEP_SCALE`` steps for the stuck window, ``X_SCALE`` 1 mm for the
-exit line). The boolean detector flags of Algorithm 1 become weights in [0, 1] and the FSM mode
-becomes soft weights w = (w_E, w_B, w_R) over Exploration, Bouncing and Error (a mean-field
-state: one memory, mixed modes). One step, as ``planner.step``:
+stuck distance of Eq. 18, ``STEP_SCALE`` steps for the stuck window, ``RND_LOG_SCALE`` for
+Algorithm 1's ||r_nd|| >= 1 um guard, ``X_SCALE`` 1 mm for the exit line). The detector flags
+of Algorithm 1 become weights in [0, 1] and the FSM mode becomes weights w = (w_E, w_B, w_R)
+over Exploration, Bouncing and Error (a mean-field state: one memory, mixed modes). One step,
+as ``planner.step``:
 
   p_R = g(|F| > f_abort),  p_S = g(in_mode >= h) g(||x - x_{t-h}|| < R_th)   (Eq. 18),
   p_L = g(|F| < F_th_low),
   E -> B mass  b = w_E p_S (1 - p_R),   B -> E mass  e = w_B p_L (1 - p_R),
   w_E' = w_E (1 - p_R) - b + e,  w_B' = w_B (1 - p_R) - e + b,  w_R' = w_R + (w_E + w_B) p_R,
 
-then every float memory is the weighted sum of the branch updates (Alg. 1, Alg. 2 loop, hold),
-x_d' = w_E' x_d,E + w_B' x_d,B + w_R' x_d. "Set when entering" (Bouncing's (alpha, beta), the
-direction on leaving Bouncing, the flag resets) becomes "move towards the new value by the
-mass that switched"; Algorithm 2's sign(F_hat) stays exact (a head-on contact has
-F_hat_y ~ 0 and the sensor noise picks the side, as in the exact planner). As T -> 0 the gates become the exact comparisons and the step is
-``planner.step`` (tested against it).
+then each memory is the weighted sum of the branch updates (Alg. 1, Alg. 2 loop, hold),
+x_d' = x_d + w_E' dx_E + w_B' dx_B. "Set when entering" becomes "move towards the new value by
+the share of the mass that switched": the poses r_low, r_high, the entry trend and force of
+Bouncing are averages over the detection / entering weights, and in_mode is the mean age of
+the Exploration mass. Algorithm 2's sign(F_hat) stays exact (on a head-on contact F_hat_y is
+sensor noise and its sign picks the side, as in the exact planner). As T -> 0 the gates are
+the exact comparisons and ``step`` is ``planner.step`` (tests/test_tune.py).
 
 Temperature lives in the planner state (``RelaxedState.temperature``, a float leaf set at
 ``init``), so ``step(state, x, f, params, dt)`` has the exact planner's signature and
@@ -35,9 +37,10 @@ and A_t = prod (1 - g(|F| > f_abort)) of "not aborted";
 At T -> 0 they are ``metrics.summarize``'s CT (success only), F_avg, ED and success.
 
 ``soft_rollout`` differentiates through the whole closed loop (``rollout.control_step``: MJX
-physics, sensing, impedance, this planner): a scan over blocks of ``block`` steps, each block
-a ``jax.checkpoint``-ed inner scan, so reverse mode stores one state per block plus one block
-of residuals (memory ~ n/block + block steps instead of n).
+physics, sensing, impedance, this planner): a scan over blocks, each a ``jax.checkpoint``-ed
+inner scan, so reverse mode stores one state per block plus one block of residuals. MJX needs
+two changes to run in reverse mode (``differentiable_model``) and a per-step barrier
+(``nan_barrier``) keeps a degenerate step of its solver from poisoning a whole gradient.
 """
 
 from __future__ import annotations
@@ -74,7 +77,6 @@ T = 0.5 the guard opens between ~0.3 and ~3 um (a linear scale would open it hal
 
 X_SCALE = 0.001
 """Distance scale of the exit gate of the soft metrics, m."""
-
 
 
 def gate(margin: Any, scale: Any, temperature: Any) -> jax.Array:
@@ -258,7 +260,8 @@ def step(state: RelaxedState, x: jax.Array, f: jax.Array, params: params_lib.Par
   explored = exploration(state, x, f, params, dt)
   bounced = bouncing(state, x, f, params, dt)
   mixed = state.replace(
-      mode=jnp.argmax(w).astype(jnp.int32), x_des=(state.x_des + w[0] * (explored.x_des - state.x_des)
+      mode=jnp.argmax(w).astype(jnp.int32),
+      x_des=(state.x_des + w[0] * (explored.x_des - state.x_des)
              + w[1] * (bounced.x_des - state.x_des)),
       direction=safe_normalise(_blend(state.direction, explored.direction, w[0]),
                                state.direction),
@@ -371,44 +374,94 @@ def init_state(cfg: rollout_lib.RolloutConfig, m: mjx.Model, world: scene_lib.Wo
 
 
 def remat_block(n_steps: int) -> int:
-  """Default checkpoint block: the smallest divisor of ``n_steps`` >= sqrt(n_steps)."""
+  """Default checkpoint block: the smallest divisor of ``n_steps`` >= sqrt(n_steps), steps."""
   b = max(int(n_steps**0.5), 1)
   while n_steps % b:
     b += 1
   return b
 
 
+@jax.custom_vjp
+def nan_barrier(tree: Any, probe: jax.Array) -> Any:
+  """Identity on ``tree``; in reverse mode a step whose input cotangent is not finite is cut.
+
+  The backward pass replaces the whole cotangent of ``tree`` by zeros when any entry is
+  NaN or inf, and returns 1 as the cotangent of the scalar ``probe`` (0 otherwise), so
+  d(objective)/d(probe) counts the cut steps. Placed on (params, state) in front of every
+  control step: where MJX's constraint solver has no reverse pass (its line search divides
+  0 / 0 when the start point is already optimal, ``FRICTIONLOSS``), the gradient of that
+  step is dropped and the chain of earlier steps is truncated there, instead of the whole
+  instance's gradient becoming NaN.
+  """
+  del probe
+  return tree
+
+
+def _barrier_fwd(tree: Any, probe: jax.Array) -> tuple[Any, None]:
+  del probe
+  return tree, None
+
+
+def _barrier_bwd(_, ct: Any) -> tuple[Any, jax.Array]:
+  floats = [c for c in jax.tree_util.tree_leaves(ct)
+            if c.dtype != jax.dtypes.float0 and jnp.issubdtype(c.dtype, jnp.inexact)]
+  bad = jnp.any(jnp.stack([~jnp.all(jnp.isfinite(c)) for c in floats]))
+  ct = jax.tree_util.tree_map(
+      lambda c: c if c.dtype == jax.dtypes.float0 or not jnp.issubdtype(c.dtype, jnp.inexact)
+      else jnp.where(bad, jnp.zeros_like(c), c), ct)
+  return ct, bad.astype(jnp.float32)
+
+
+nan_barrier.defvjp(_barrier_fwd, _barrier_bwd)
+
+
 def soft_rollout(cfg: rollout_lib.RolloutConfig, m: mjx.Model, world: scene_lib.World,
                  params: params_lib.Params, key: jax.Array, temperature: Any = TEMPERATURE,
-                 block: int = 0) -> tuple[dict[str, jax.Array], rollout_lib.State]:
+                 block: int = 0, probe: Any = 0.0, truncate: int = 0
+                 ) -> tuple[dict[str, jax.Array], rollout_lib.State]:
   """One instance, ``cfg.n_steps`` steps with the relaxed planner: (soft metrics, final state).
 
   Differentiable in ``params`` in reverse mode with ``cfg.scene = differentiable_scene(...)``
-  and ``m = differentiable_model(...)`` (see ``SOLVER_ITERATIONS``, ``FRICTIONLOSS``). Outer scan over n / block
-  blocks, each a ``jax.checkpoint``-ed inner scan of ``block`` steps (``block`` must divide
-  ``cfg.n_steps``; 0 picks ``remat_block``). The final state also carries the hard metrics
+  and ``m = differentiable_model(...)`` (``SOLVER_ITERATIONS``, ``FRICTIONLOSS``). Outer scan
+  over n / block blocks, each a ``jax.checkpoint``-ed inner scan of ``block`` steps (``block``
+  must divide ``cfg.n_steps``; 0 picks ``remat_block``): reverse mode keeps one state per
+  block and one block of residuals. Every step's (params, state) passes ``nan_barrier``; the
+  derivative in ``probe`` (a dummy scalar) counts the steps it cut. ``truncate`` > 0 (a
+  multiple of ``block`` dividing ``cfg.n_steps``) stops the gradient of the rollout state
+  every ``truncate`` steps (truncated backpropagation: each window's metrics are
+  differentiated through that window's dynamics only, which bounds the growth of the
+  derivatives of a chaotic contact sequence). The final state also carries the hard metrics
   (``state.acc``) of the relaxed trajectory.
   """
   if cfg.planner != "relaxed":
     cfg = dataclasses.replace(cfg, planner="relaxed")
   n = cfg.n_steps
-  block = block or remat_block(n)
-  if n % block:
-    raise ValueError(f"block: {block} does not divide the {n} steps of the rollout")
+  window = truncate or n
+  block = block or remat_block(window)
+  if n % window or window % block:
+    raise ValueError(f"block {block} / truncate {truncate}: need block | truncate | {n} steps")
 
   def one(carry, _):
     state, acc = carry
-    state, row = rollout_lib.control_step(cfg, m, world, params, state)
+    p, state = nan_barrier((params, state), probe)
+    state, row = rollout_lib.control_step(cfg, m, world, p, state)
     # The hard metrics are not differentiated: without this, the zero cotangents of their
     # norms at zero vectors (||x - x_last|| of a resting peg) would make NaN gradients.
     state = state.replace(acc=jax.lax.stop_gradient(state.acc))
-    return (state, soft_update(acc, world, row.x[:2], row.f_est, params, temperature)), None
+    return (state, soft_update(acc, world, row.x[:2], row.f_est, p, temperature)), None
 
   @jax.checkpoint
   def inner(carry):
     return jax.lax.scan(one, carry, None, length=block)[0]
 
+  def segment(carry, _):
+    state, acc = carry
+    if truncate:
+      state = jax.lax.stop_gradient(state)
+    carry = jax.lax.scan(lambda c, _: (inner(c), None), (state, acc), None,
+                         length=window // block)[0]
+    return carry, None
+
   carry = (init_state(cfg, m, world, key, temperature), soft_init(world.x0))
-  (state, acc), _ = jax.lax.scan(lambda c, _: (inner(c), None), carry, None,
-                                 length=n // block)
+  (state, acc), _ = jax.lax.scan(segment, carry, None, length=n // window)
   return soft_summary(acc, cfg.dt), state

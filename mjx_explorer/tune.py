@@ -122,6 +122,8 @@ class Config:
     names, lo, hi: tuned parameters and their bounds.
     lr: optimiser step size in normalised units (a fraction of each bound range).
     temperature, block: relaxed planner temperature and checkpoint block (0: automatic).
+    truncate: steps between cuts of the backpropagated state (0: none). clip: largest norm
+      of one instance's gradient (larger ones are scaled down; 0: no clipping).
     population, sigma: antithetic pairs and perturbation size (normalised) of ES.
   """
 
@@ -141,6 +143,8 @@ class Config:
   lr: float = 0.05
   temperature: float = relaxed.TEMPERATURE
   block: int = 0
+  truncate: int = 0
+  clip: float = 0.0
   population: int = 8
   sigma: float = 0.05
   train: MazeSet = MazeSet()
@@ -337,14 +341,19 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     raise _err(source, "optimizer.name", f"must be one of {', '.join(OPTIMIZERS)}, got "
                f"{optimizer!r}")
   lr = _num(opt, "lr", 0.05, source, "optimizer.lr", positive=True)
-  grad = _table(data, "grad", source, ("temperature", "block"))
+  grad = _table(data, "grad", source, ("temperature", "block", "truncate", "clip"))
   temperature = _num(grad, "temperature", relaxed.TEMPERATURE, source, "grad.temperature",
                      positive=True)
   block = _int(grad, "block", 0, source, "grad.block", 0)
   n_steps = int(round(duration / 0.001))
-  if block and n_steps % block:
-    raise _err(source, "grad.block", f"{block} does not divide the {n_steps} control steps of "
-               f"duration {duration:g} s")
+  truncate = _int(grad, "truncate", 0, source, "grad.truncate", 0)
+  clip = _num(grad, "clip", 0.0, source, "grad.clip", nonneg=True)
+  if truncate and n_steps % truncate:
+    raise _err(source, "grad.truncate", f"{truncate} does not divide the {n_steps} control "
+               f"steps of duration {duration:g} s")
+  if block and (truncate or n_steps) % block:
+    raise _err(source, "grad.block", f"{block} does not divide the {truncate or n_steps} "
+               "control steps of a backpropagated window")
   es = _table(data, "es", source, ("population", "sigma"))
   population = _int(es, "population", 8, source, "es.population", 1)
   sigma = _num(es, "sigma", 0.05, source, "es.sigma", positive=True)
@@ -359,7 +368,8 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
                "another seed")
   return Config(name, robot, duration, seed, out, estimator, iterations, objective,
                 tuple(base_values.items()), tuple(names), tuple(lo), tuple(hi), optimizer, lr,
-                temperature, block, population, sigma, train, heldout, source)
+                temperature, block, truncate, clip, population, sigma, train, heldout,
+                source)
 
 
 def load_config(path: str | Path) -> Config:
@@ -551,20 +561,23 @@ def instances(config: Config, key: str, scene: scene_lib.SceneConfig,
 
 @functools.lru_cache(maxsize=16)
 def grad_program(cfg: rollout_lib.RolloutConfig, names: tuple[str, ...], objective: Objective,
-                 temperature: float, block: int) -> Callable:
+                 temperature: float, block: int, truncate: int = 0) -> Callable:
   """jit(vmap over instances of value_and_grad in u of J(relaxed soft rollout)).
 
   ``f(m, base, lo, hi, u, worlds, keys) -> (J (n,), dJ/du (n, d), metrics)``; the metrics
-  hold the soft ones and ``hard_success`` (the exact outcome of the relaxed trajectory).
+  hold the soft ones, ``hard_success`` (the exact outcome of the relaxed trajectory) and
+  ``cut_steps`` (steps whose non-finite reverse pass ``relaxed.nan_barrier`` dropped).
   """
   def one(m, base, lo, hi, u, world, key):
-    def value(u):
+    def value(u, probe):
       p = params_at(base, names, lo, hi, u)
-      soft, state = relaxed.soft_rollout(cfg, m, world, p, key, temperature, block)
+      soft, state = relaxed.soft_rollout(cfg, m, world, p, key, temperature, block, probe,
+                                         truncate)
       soft["hard_success"] = (state.acc.outcome == metrics_lib.SUCCESS).astype(jnp.float32)
       return objective_value(objective, soft, world.length), soft
-    (j, met), g = jax.value_and_grad(value, has_aux=True)(u)
-    return j, g, met
+    (j, met), (g, cut) = jax.value_and_grad(value, argnums=(0, 1), has_aux=True)(
+        u, jnp.zeros((), jnp.float32))
+    return j, g, {**met, "cut_steps": cut}
 
   return jax.jit(jax.vmap(one, in_axes=(None, None, None, None, None, 0, 0)))
 
@@ -594,13 +607,18 @@ def _tile(tree: Any, n: int) -> Any:
 
 @dataclasses.dataclass(frozen=True)
 class Estimate:
-  """One estimator call at an iterate: objective, success rate, dJ/du, instance counts."""
+  """One estimator call at an iterate: objective, success rate, dJ/du, instance counts.
+
+  ``n_bad``: instances (ES: instance pairs) left out as non-finite; ``cut_steps``: control
+  steps, summed over instances, whose non-finite reverse pass was cut (``grad`` only).
+  """
 
   value: float
   success: float
   grad: np.ndarray
   n: int
   n_bad: int
+  cut_steps: int = 0
 
 
 class Tuner:
@@ -633,17 +651,23 @@ class Tuner:
   def grad_estimate(self, u: np.ndarray) -> Estimate:
     """Pathwise gradient of the relaxed objective, mean over finite instances."""
     c = self.config
-    fn = grad_program(self.grad_cfg, c.names, c.objective, c.temperature, c.block)
+    fn = grad_program(self.grad_cfg, c.names, c.objective, c.temperature, c.block, c.truncate)
     base = params_lib.as_arrays(params_lib.Params(**self.params(u)))
     j, g, met = fn(self.grad_model, base, self.lo, self.hi, jnp.asarray(u, jnp.float32),
                    self.train.worlds, self.train.keys)
-    return self._combine(np.asarray(j), np.asarray(g), np.asarray(met["success"]))
+    g = np.asarray(g, np.float64)
+    if c.clip > 0:
+      norm = np.linalg.norm(g, axis=-1, keepdims=True)
+      g = np.where(norm > c.clip, g * c.clip / np.where(norm > 0, norm, 1.0), g)
+    return self._combine(np.asarray(j), g, np.asarray(met["success"]),
+                         int(np.nansum(np.asarray(met["cut_steps"]))))
 
-  def _combine(self, j: np.ndarray, g: np.ndarray, success: np.ndarray) -> Estimate:
+  def _combine(self, j: np.ndarray, g: np.ndarray, success: np.ndarray,
+               cut_steps: int = 0) -> Estimate:
     value, grad, n_bad = finite_mean(j, g)
     ok = np.isfinite(j) & np.all(np.isfinite(g), axis=-1)
     rate = float(np.mean(success[ok])) if ok.any() else float("nan")
-    return Estimate(value, rate, grad, len(j), n_bad)
+    return Estimate(value, rate, grad, len(j), n_bad, cut_steps)
 
   def es_directions(self, iteration: int) -> np.ndarray:
     """eps (P, d) of an iteration: standard normal from ``default_rng([seed, iteration])``."""
@@ -756,11 +780,13 @@ def run(config: Config, out: str | Path | None = None, quiet: bool = True,
     history.append({
         "iteration": it, "estimator": config.estimator, "objective": est.value,
         "success": est.success, "instances": est.n, "nonfinite": est.n_bad,
+        "cut_steps": est.cut_steps,
         "grad_norm": float(np.linalg.norm(est.grad)), "wall_s": time.perf_counter() - t_it,
         **{k: values[k] for k in config.names},
         **{f"grad_{k}": float(g) for k, g in zip(config.names, est.grad)}})
     log(f"tune it {it + 1}/{config.iterations}: objective {est.value:.4g} success "
-        f"{est.success:.2f} nonfinite {est.n_bad}/{est.n} |g| {history[-1]['grad_norm']:.3g} "
+        f"{est.success:.2f} nonfinite {est.n_bad}/{est.n} cut {est.cut_steps} "
+        f"|g| {history[-1]['grad_norm']:.3g} "
         + " ".join(f"{k}={values[k]:.4g}" for k in config.names)
         + f" ({history[-1]['wall_s']:.1f} s)")
     if est.n_bad == est.n:
@@ -830,7 +856,10 @@ def report(config: Config, result: TuneResult) -> str:
   for k, a, b in zip(config.names, config.lo, config.hi):
     lines.append(f"| {k} | {result.initial[k]:.5g} | {result.tuned[k]:.5g} | [{a:g}, {b:g}] |")
   n_est = sum(r["instances"] for r in result.history)
-  lines += ["", f"Non-finite instance estimates left out: {result.n_bad} of {n_est}.", ""]
+  cut = sum(r.get("cut_steps", 0) for r in result.history)
+  lines += ["", f"Non-finite instance estimates left out: {result.n_bad} of {n_est}"
+            + (f"; control steps whose non-finite reverse pass was cut: {cut}"
+               if config.estimator == "grad" else "") + ".", ""]
   if result.history:
     first, last = result.history[0], result.history[-1]
     lines.append(f"Training objective of the estimator: {first['objective']:.4g} (iteration 0) "

@@ -225,3 +225,10 @@ def test_render_frames_or_skip(recording, tmp_path):
   assert not np.array_equal(plain[0], frames[0])  # the ellipsoid is drawn
   path = render.write_video(frames, tmp_path / "v.gif", fps=5)
   assert path.stat().st_size > 1000
+
+
+def test_levels_group_many_text_values():
+  values = np.array(["a"] * 5 + ["b"] * 3 + [f"gen:{i}" for i in range(20)], object)
+  labels, idx = plotting.levels(values, max_levels=4)
+  assert labels == ["a", "b", "gen:0", "other"]
+  assert np.bincount(idx).tolist() == [5, 3, 1, 19]
