@@ -21,9 +21,11 @@ Readings where the paper is silent (kept literal otherwise):
   * Thresholds: detection at |F| >= F_th (Alg. 1 uses >=); back to Exploration at |F| < f_low
     (exactly f_low stays Bouncing); Error at |F| > f_abort (exactly f_abort is no error);
     stuck at ||x - x_{t-h}|| < R_th (exactly R_th is not stuck).
-  * ``step`` evaluates the guards with the history of PAST positions (x_{t-1}, ...), applies
+  * ``step`` evaluates the guards with the history of PAST positions (x_{t-1}, ...) and applies
     the update of the mode it ends in (so the step that enters Bouncing already moves along
-    the bounce direction), and pushes x into the history last.
+    the bounce direction). It records x into the ring buffer first (a slot none of those
+    reads uses: the buffer has one slot more than the longest lag), so that every read
+    follows the write and XLA updates the buffer in place.
 """
 
 from __future__ import annotations
@@ -97,7 +99,8 @@ def init(x0: jax.Array, heading_xy: jax.Array,
          history_len: int = params_lib.MAX_HISTORY) -> PlannerState:
   """Planner state at the start: Exploration from ``x0`` (2,), m, along ``heading_xy`` (2,).
 
-  The heading is normalised (fallback +x); the history (history_len, 2) is filled with x0.
+  The heading is normalised (fallback +x); the history (history_len + 1, 2) is filled with
+  x0: lags up to ``history_len`` stay readable while the step's own x sits in the extra slot.
   """
   x0 = jnp.asarray(x0, jnp.float32)
   heading = safe_normalise(jnp.asarray(heading_xy, jnp.float32), jnp.array([1.0, 0.0]))
@@ -105,7 +108,7 @@ def init(x0: jax.Array, heading_xy: jax.Array,
       mode=jnp.int32(EXPLORE), x_des=x0, direction=heading,
       low_detected=jnp.bool_(False), high_detected=jnp.bool_(False),
       r_low=x0, r_high=x0, bounce_dir=jnp.zeros(2, jnp.float32),
-      history=jnp.broadcast_to(x0, (history_len, 2)), count=jnp.int32(0), in_mode=jnp.int32(0),
+      history=jnp.broadcast_to(x0, (history_len + 1, 2)), count=jnp.int32(0), in_mode=jnp.int32(0),
       n_bounces=jnp.int32(0), slide=heading, anchor=x0, reversals=jnp.int32(0),
       rev_count=jnp.int32(0), f_ref=jnp.zeros(2, jnp.float32))
 
@@ -118,20 +121,41 @@ def _steps(n: Any) -> jax.Array:
 def past(state: PlannerState, x: jax.Array, lag: Any) -> jax.Array:
   """Position x_{t-lag} (2,), m: ``x`` itself for lag 0, else from the ring buffer.
 
-  ``lag`` (traced int or float, rounded) is clamped to [0, L]; before ``lag`` samples were
-  pushed the oldest available one is returned (x0 of ``init`` while nothing was pushed).
+  ``lag`` (traced int or float, rounded) is clamped to [0, L] (L + 1 slots); before ``lag``
+  samples were pushed the oldest available one is returned (x0 of ``init`` while nothing was
+  pushed). The same whether or not x_t was already ``record``-ed: its slot is count % (L + 1),
+  which no lag in [1, L] reads.
   """
   length = state.history.shape[0]
-  lag = jnp.clip(_steps(lag), 0, length)
+  lag = jnp.clip(_steps(lag), 0, length - 1)
   idx = jnp.where(lag > state.count, 0, (state.count - lag) % length)
   return jnp.where(lag == 0, x, state.history[idx])
 
 
-def push(state: PlannerState, x: jax.Array) -> PlannerState:
-  """Writes ``x`` (2,) into the ring buffer slot count % L and increments count."""
-  idx = state.count % state.history.shape[0]
-  return state.replace(history=state.history.at[idx].set(x), count=state.count + 1,
-                       in_mode=state.in_mode + 1)
+def record(state: PlannerState, x: jax.Array, slot: Any = None) -> PlannerState:
+  """Writes ``x`` (2,) into the ring buffer slot count % (L + 1); count is unchanged.
+
+  ``slot``: that slot computed by the caller outside ``vmap`` where every instance of the
+  batch has the same count (``rollout.advance``: all start at 0 and step together). Under
+  ``vmap`` a per-instance slot makes the write a batched scatter (on CPU a loop over the
+  instances); an unbatched one is a ``dynamic_update_slice``. ``None``: the own count.
+  """
+  if slot is None:
+    history = state.history.at[state.count % state.history.shape[0]].set(x)
+  else:
+    history = jax.lax.dynamic_update_slice(
+        state.history, jnp.asarray(x, state.history.dtype)[None], (slot, jnp.int32(0)))
+  return state.replace(history=history)
+
+
+def tick(state: PlannerState) -> PlannerState:
+  """The end of a control step: count and the steps in the current mode advance by one."""
+  return state.replace(count=state.count + 1, in_mode=state.in_mode + 1)
+
+
+def push(state: PlannerState, x: jax.Array, slot: Any = None) -> PlannerState:
+  """``record`` then ``tick``: appends ``x`` (2,) to the history (to build one in tests)."""
+  return tick(record(state, x, slot))
 
 
 def exploration(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Params,
@@ -210,7 +234,7 @@ def is_stuck(state: PlannerState, x: jax.Array, params: params_lib.Params) -> ja
 
 
 def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Params,
-         dt: Any) -> PlannerState:
+         dt: Any, slot: Any = None) -> PlannerState:
   """One control-loop pass of the planner FSM (Sec. III-C, Eq. 18; Algorithms 1-2).
 
   Transitions, evaluated on (x, f) with the history of past positions:
@@ -219,13 +243,18 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
     Bouncing -> Exploration if |F| < F_th_low: direction = normalise(alpha, beta) (kept if
       zero), detector flags reset;
     any -> Error if |F| > f_abort; Error is absorbing.
-  Then the update of the mode it ends in (Alg. 1, Alg. 2 loop or hold), then x is pushed.
+  Then the update of the mode it ends in (Alg. 1, Alg. 2 loop or hold). x is recorded into
+  the history at the start (a slot the guards do not read) and count advances at the end.
 
   Args:
     state: planner state. x: (2,) actual position, m. f: (2,) sensed force, N.
     params: ``Params`` (f_low, f_high, f_abort, r_th, h, m, v_explore, v_bounce used).
     dt: control period, s.
+    slot: the ring-buffer slot shared by the batch, or None (see ``record``).
   """
+  # Recording first makes every read of the buffer below follow its only write, so XLA
+  # updates it in place; recording last made it copy the (L + 1, 2) buffer twice per step.
+  state = record(state, x, slot)
   f_norm = safe_norm(f)
   mode = state.mode
   to_error = (mode == ERROR) | (f_norm > params.f_abort)
@@ -245,4 +274,4 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
       n_bounces=state.n_bounces + to_bounce.astype(jnp.int32),
       in_mode=jnp.where(new_mode == mode, state.in_mode, 0))
   state = jax.lax.switch(new_mode, (exploration, bouncing, _hold), state, x, f, params, dt)
-  return push(state, x)
+  return tick(state)

@@ -340,7 +340,7 @@ def _hold(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Pa
 
 
 def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Params,
-         dt: Any) -> PlannerState:
+         dt: Any, slot: Any = None) -> PlannerState:
   """One control-loop pass of the robust FSM (interface of ``planner.step``).
 
   Transitions, evaluated on (x, f) with the history of past positions:
@@ -350,8 +350,10 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
       or with MAX_REVERSALS redirections made: direction = s (-s if s turns back on the
       long trend, R7; after MAX_REVERSALS: ``escape``), detector flags reset;
     any -> Error if |F| > f_abort; Error is absorbing (as the paper).
-  Then the mode's update (``exploration``, ``bouncing`` or hold), then x is pushed.
+  Then the mode's update (``exploration``, ``bouncing`` or hold); x is recorded first and
+  count advances last, as in ``planner.step``.
   """
+  state = planner.record(state, x, slot)  # first: see planner.step
   f_norm = safe_norm(f)
   mode = state.mode
   to_error = (mode == ERROR) | (f_norm > params.f_abort)
@@ -384,4 +386,4 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
       n_bounces=state.n_bounces + to_bounce.astype(jnp.int32),
       in_mode=jnp.where(new_mode == mode, state.in_mode, 0))
   state = jax.lax.switch(new_mode, (exploration, bouncing, _hold), state, x, f, params, dt)
-  return planner.push(state, x)
+  return planner.tick(state)

@@ -232,6 +232,7 @@ def step(state: RelaxedState, x: jax.Array, f: jax.Array, params: params_lib.Par
   if isinstance(state, planner_lib.PlannerState):
     raise TypeError("relaxed.step needs a RelaxedState: start the rollout with "
                     "relaxed.init_state (rollout.init_state builds the exact planner's)")
+  state = planner_lib.record(state, x)  # first, as planner.step (a slot no read uses)
   t = state.temperature
   f_norm = safe_norm(f)
   w_e, w_b, w_r = state.w[0], state.w[1], state.w[2]
@@ -267,7 +268,7 @@ def step(state: RelaxedState, x: jax.Array, f: jax.Array, params: params_lib.Par
                                state.direction),
       **{k: _blend(getattr(state, k), getattr(explored, k), w[0])
          for k in ("low_detected", "high_detected", "r_low", "r_high")})
-  return planner_lib.push(mixed, x)
+  return planner_lib.tick(mixed)
 
 
 # ----------------------------------------------------------------------------- soft metrics

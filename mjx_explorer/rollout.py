@@ -107,19 +107,23 @@ def _past_exit(world: scene_lib.World, x: jax.Array) -> jax.Array:
 
 
 def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: jax.Array,
-              params: params_lib.Params, dt: float) -> planner_lib.PlannerState:
-  """The planner variant's FSM step (static choice; ``"switch"`` selects per instance)."""
+              params: params_lib.Params, dt: float, slot: Any = None
+              ) -> planner_lib.PlannerState:
+  """The planner variant's FSM step (static choice; ``"switch"`` selects per instance).
+
+  ``slot``: the ring-buffer slot shared by the batch (``planner.push``), or None.
+  """
   if variant == "paper":
-    return planner_lib.step(state, x, f, params, dt)
+    return planner_lib.step(state, x, f, params, dt, slot)
   if variant == "relaxed":  # smooth planner for jax.grad; state from relaxed.init_state
     from mjx_explorer import relaxed
     return relaxed.step(state, x, f, params, dt)
   from mjx_explorer import planner_robust
   if variant == "robust":
-    return planner_robust.step(state, x, f, params, dt)
+    return planner_robust.step(state, x, f, params, dt, slot)
   if variant == "switch":
-    paper = planner_lib.step(state, x, f, params, dt)
-    robust = planner_robust.step(state, x, f, params, dt)
+    paper = planner_lib.step(state, x, f, params, dt, slot)
+    robust = planner_robust.step(state, x, f, params, dt, slot)
     use = params.variant > 0.5
     # Both variants push the same positions: take the ring buffer from one (no copy).
     merged = jax.tree_util.tree_map(lambda r, p: jnp.where(use, r, p),
@@ -130,8 +134,13 @@ def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: ja
 
 
 def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
-                 params: params_lib.Params, state: State) -> tuple[State, TraceRow]:
-  """One 1 kHz control period of one instance (pure; vmap over instances)."""
+                 params: params_lib.Params, state: State, slot: Any = None
+                 ) -> tuple[State, TraceRow]:
+  """One 1 kHz control period of one instance (pure; vmap over instances).
+
+  ``slot``: the planner's ring-buffer slot of this step when the caller steps a whole batch
+  in lockstep (``advance``), else None (see ``planner.push``).
+  """
   spec = robot_lib.get(cfg.scene.robot)
   ids = scene_lib.ids(cfg.scene)
   dt = cfg.dt
@@ -154,7 +163,7 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
                            state.acc.steps >= cfg.n_steps)
 
   # Planner (Algorithms 1-2, FSM) on the planar problem.
-  planned = plan_step(cfg.planner, state.planner, x[:2], f_filt[:2], params, dt)
+  planned = plan_step(cfg.planner, state.planner, x[:2], f_filt[:2], params, dt, slot)
   # Only x_d and the mode are frozen: selecting the whole state would copy the position
   # ring buffer (MAX_HISTORY x 2 floats) every step.
   plan = planned.replace(x_des=jnp.where(acc.done, state.planner.x_des, planned.x_des),
@@ -213,11 +222,15 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
     worlds: batched ``World``. params: one ``Params`` for all, or batched.
     state: batched ``State``.
   """
-  step = jax.vmap(lambda w, p, s: control_step(cfg, m, w, p, s),
-                  in_axes=(0, params_axes(params), 0))
+  step = jax.vmap(lambda w, p, s, slot: control_step(cfg, m, w, p, s, slot),
+                  in_axes=(0, params_axes(params), 0, None))
+  lockstep = cfg.planner != "relaxed"
 
   def one(s, _):
-    return step(worlds, params, s)
+    # Every instance of a batch has the same planner count (all start at 0 in `init_batch`
+    # and step together), so the ring-buffer slot is one unbatched index: an in-place write.
+    slot = s.planner.count[0] % s.planner.history.shape[1] if lockstep else None
+    return step(worlds, params, s, slot)
 
   if cfg.trace_every > 0:
     def chunk(s, _):

@@ -41,11 +41,11 @@ def test_init():
   s = _init((0.1, 0.2), heading=(3.0, 4.0))
   np.testing.assert_allclose(s.direction, [0.6, 0.8], atol=1e-6)
   np.testing.assert_allclose(s.x_des, [0.1, 0.2], atol=1e-7)
-  np.testing.assert_allclose(s.history, np.tile([0.1, 0.2], (HIST, 1)), atol=1e-7)
+  np.testing.assert_allclose(s.history, np.tile([0.1, 0.2], (HIST + 1, 1)), atol=1e-7)
   assert int(s.mode) == planner.EXPLORE and int(s.count) == 0 and int(s.n_bounces) == 0
-  assert s.history.shape == (HIST, 2)
+  assert s.history.shape == (HIST + 1, 2)  # one slot for the step's own x
   assert planner.init(jnp.zeros(2), jnp.array([1.0, 0.0])).history.shape == (
-      params_lib.MAX_HISTORY, 2)
+      params_lib.MAX_HISTORY + 1, 2)
   assert planner.MODE_NAMES[planner.BOUNCE] == "Bouncing"
 
 
@@ -62,6 +62,30 @@ def test_past_after_wrap_around():
     np.testing.assert_array_equal(past(s, x_now, lag), xs[20 - lag])
   np.testing.assert_array_equal(past(s, x_now, 2.6), xs[17])  # float lags are rounded
   np.testing.assert_array_equal(past(s, x_now, 50), xs[20 - length])  # clamped to the buffer
+
+
+def test_record_first_leaves_every_lag_readable_and_slot_write_equals_scatter():
+  """x_t recorded before the reads (as ``step`` does) changes no lag in [1, L]; the shared
+  ``slot`` write (``rollout.advance``) equals the per-instance one."""
+  length = 8
+  s = _init((-1.0, 1.0), history_len=length)
+  xs = np.stack([np.arange(31.0), 2.0 * np.arange(31.0)], axis=1).astype(np.float32)
+  for x in xs[:30]:
+    s = planner.push(s, jnp.asarray(x))
+  x_now = jnp.asarray(xs[30])
+  recorded = planner.record(s, x_now)
+  shared = jax.jit(planner.record)(s, x_now, s.count % (length + 1))
+  np.testing.assert_array_equal(recorded.history, shared.history)
+  assert int(recorded.count) == int(s.count)
+  for lag in range(length + 2):
+    np.testing.assert_array_equal(planner.past(recorded, x_now, lag),
+                                  planner.past(s, x_now, lag))
+  # Batched: one unbatched slot for all instances equals each instance's own slot.
+  batch = jax.tree_util.tree_map(lambda a: jnp.stack([a, a + 0 * a]), s)
+  xb = jnp.stack([x_now, -x_now])
+  own = jax.vmap(planner.record)(batch, xb)
+  slot = jax.vmap(planner.record, in_axes=(0, 0, None))(batch, xb, s.count % (length + 1))
+  np.testing.assert_array_equal(own.history, slot.history)
 
 
 def test_past_before_history_exists():

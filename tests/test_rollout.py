@@ -1,5 +1,7 @@
 """Closed loop: vmap equals a loop; force estimate from joint torques equals the contact force."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,6 +36,35 @@ def test_batched_rollout_equals_loop_of_single_rollouts():
     for k in ("ed", "f_avg", "dx_max"):
       np.testing.assert_allclose(m1[k][0], met[k][i], rtol=1e-4, atol=1e-6)
   assert len(set(np.round(met["ed"], 5))) == 3  # the instances really differ
+
+
+@pytest.mark.parametrize("variant", ["paper", "switch"])
+def test_lockstep_history_slot_equals_per_instance_writes(variant):
+  """``advance`` writes every instance's history at one shared slot; a plain scan of
+  ``vmap(control_step)`` (each instance its own slot) gives the same trajectory, through
+  bounces (a short stuck window) and after the buffer wraps."""
+  # Headed into the side wall (as the force test below): stuck, Bouncing, back.
+  instances = [experiment.Instance("l_corner", heading=-90.0 + 8.0 * i, seed=i)
+               for i in range(3)]
+  cfg, worlds, keys = _setup("peg", instances, duration=2.5)
+  cfg = dataclasses.replace(cfg, planner=variant)
+  p = experiment.stack_params([params.make("self-tuning", h=120.0, m=300.0, noise_std=0.1,
+                                           variant=float(i % 2)) for i in range(3)])
+  m = scene.put_model(cfg.scene)
+  n = cfg.n_steps
+  s0 = jax.jit(lambda w, k: rollout.init_batch(cfg, m, w, k))(worlds, keys)
+  # A 700-slot history: it wraps three times in 2.5 s.
+  small = s0.replace(planner=s0.planner.replace(history=s0.planner.history[:, :700]))
+  shared = jax.jit(lambda s: rollout.advance(cfg, m, worlds, p, s, n).state)(small)
+  step = jax.vmap(lambda w, pp, s: rollout.control_step(cfg, m, w, pp, s)[0])
+  own = jax.jit(lambda s: jax.lax.scan(lambda c, _: (step(worlds, p, c), None), s, None,
+                                       length=n)[0])(small)
+  np.testing.assert_allclose(np.asarray(shared.planner.history),
+                             np.asarray(own.planner.history), atol=1e-6)
+  np.testing.assert_allclose(np.asarray(shared.d.qpos), np.asarray(own.d.qpos), atol=1e-6)
+  np.testing.assert_array_equal(np.asarray(shared.planner.n_bounces),
+                                np.asarray(own.planner.n_bounces))
+  assert int(np.max(np.asarray(own.planner.n_bounces))) > 0  # the FSM really switched
 
 
 def test_peg_reaches_the_exit_of_a_straight_channel_at_v_explore(tmp_path):
