@@ -496,11 +496,12 @@ def table(rows: Sequence[dict], gpu: bool) -> str:
     lines += ["", "MuJoCo C on the same scene and batch (`mujoco.rollout`, open loop with the "
               "constant gravity-compensation command: no controller, no planner), measured in "
               "the same run:", "",
-              "| batch | C threads | MuJoCo C env-steps/s | explorer / MuJoCo C "
-              "| bare MJX / MuJoCo C |", "|---:|---:|---:|---:|---:|"]
+              "| walls | batch | C threads | MuJoCo C env-steps/s | explorer / MuJoCo C "
+              "| bare MJX / MuJoCo C |", "|---|---:|---:|---:|---:|---:|"]
     for r in c_rows:
       c = r["mujoco_c"]["env_steps_per_s"]
-      lines.append(f"| {r['batch']} | {r['mujoco_c']['nthread']} | {_rate(c)} "
+      lines.append(f"| {r['n_walls']} {r['wall_geom']} | {r['batch']} "
+                   f"| {r['mujoco_c']['nthread']} | {_rate(c)} "
                    f"| {r['explorer']['env_steps_per_s'] / c:.2f} "
                    f"| {r['bare']['env_steps_per_s'] / c:.2f} |")
   return "\n".join(lines)
