@@ -229,7 +229,8 @@ def cmd_run(args: argparse.Namespace) -> int:
       titles = [p if args.batch == 1 else f"{p} #{b}" for p in profiles for b in range(args.batch)]
       fig = plotting.trajectory_figure(geometry, trace, titles, [
           (float(param_sets[j].k_max), float(param_sets[j].k_min))
-          for j in range(len(profiles)) for _ in range(args.batch)])
+          for j in range(len(profiles)) for _ in range(args.batch)],
+          ends=np.asarray(met["duration"]))
       plotting.save(fig, out / "trajectory.png")
       written.append(out / "trajectory.png")
     except RuntimeError as err:

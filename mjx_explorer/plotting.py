@@ -59,20 +59,32 @@ def draw_maze(ax, geometry: maze_lib.Geometry) -> None:
 
 
 def draw_trajectory(ax, trace, index: int = 0, k_max: float | None = None,
-                    k_min: float | None = None, ellipses: int = 12, arrows: int = 12) -> None:
-  """Desired (dashed red) and actual path coloured by mode; ellipses and force arrows."""
+                    k_min: float | None = None, ellipses: int = 12, arrows: int = 12,
+                    end: float | None = None) -> None:
+  """Desired (dashed red) and actual path coloured by mode; ellipses and force arrows.
+
+  ``end``: the time of the instance's outcome (metrics' ``duration``), s. What the robot does
+  after it (it holds the last x_d, which lies ahead of the peg by the tracking error, so the
+  peg keeps moving, e.g. out past the exit) is drawn thin and grey, not as exploration.
+  """
   x = np.asarray(trace.x)[:, index, :2]
   xd = np.asarray(trace.x_des)[:, index]
   mode = np.asarray(trace.mode)[:, index]
+  live = np.ones(len(x), bool) if end is None else np.asarray(trace.t)[:, index] <= end + 1e-9
   ax.plot(xd[:, 0], xd[:, 1], "r--", lw=1.0, label="desired", zorder=3)
+  if not live.all():
+    after = np.where(live[:, None], np.nan, x)
+    after[np.argmin(live) - 1] = x[np.argmin(live) - 1] if np.argmin(live) > 0 else np.nan
+    ax.plot(after[:, 0], after[:, 1], color="0.6", lw=0.8, label="after the outcome", zorder=4)
   for m, colour in enumerate(MODE_COLOURS):
-    pts = np.where(mode[:, None] == m, x, np.nan)
+    pts = np.where((mode[:, None] == m) & live[:, None], x, np.nan)
     ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=2.0, label=planner_lib.MODE_NAMES[m], zorder=4)
+  x = x[live]
   n = len(x)
   if n > 2 and arrows:
     idx = np.linspace(0, n - 1, arrows).astype(int)
-    u1 = np.asarray(trace.u1)[idx, index, :2]
-    f = np.asarray(trace.f_est)[idx, index]
+    u1 = np.asarray(trace.u1)[live][idx, index, :2]
+    f = np.asarray(trace.f_est)[live][idx, index]
     ax.quiver(x[idx, 0], x[idx, 1], u1[:, 0], u1[:, 1], color="tab:blue", scale=25, width=0.004,
               zorder=6, label="motion vector")
     ax.quiver(x[idx, 0], x[idx, 1], f[:, 0], f[:, 1], color="gold", scale=300, width=0.004,
@@ -80,7 +92,7 @@ def draw_trajectory(ax, trace, index: int = 0, k_max: float | None = None,
   if k_max is not None and k_min is not None and n > 2 and ellipses:
     from matplotlib.patches import Ellipse
     idx = np.linspace(0, n - 1, ellipses).astype(int)
-    u1 = np.asarray(trace.u1)[idx, index, :2]
+    u1 = np.asarray(trace.u1)[live][idx, index, :2]
     scale = 0.03 / max(k_max, k_min)
     for p, u in zip(x[idx], u1):
       angle = np.degrees(np.arctan2(u[1], u[0]))
@@ -90,8 +102,13 @@ def draw_trajectory(ax, trace, index: int = 0, k_max: float | None = None,
 
 
 def trajectory_figure(geometry: maze_lib.Geometry, trace, titles: Sequence[str],
-                      stiffness: Sequence[tuple[float, float]] | None = None):
-  """One panel per traced instance (the paper's Fig. 6 layout) plus force/mode time plots."""
+                      stiffness: Sequence[tuple[float, float]] | None = None,
+                      ends: Sequence[float] | None = None):
+  """One panel per traced instance (the paper's Fig. 6 layout) plus force/mode time plots.
+
+  ``ends``: per instance the time of its outcome (metrics' ``duration``), s: the path after
+  it is drawn grey and the time plot marks it (see ``draw_trajectory``).
+  """
   plt = _plt()
   n = len(titles)
   fig, axes = plt.subplots(2, n, figsize=(5.2 * n, 8.5), squeeze=False,
@@ -101,7 +118,8 @@ def trajectory_figure(geometry: maze_lib.Geometry, trace, titles: Sequence[str],
     ax = axes[0, i]
     draw_maze(ax, geometry)
     k = stiffness[i] if stiffness else (None, None)
-    draw_trajectory(ax, trace, i, *k)
+    end = None if ends is None else float(ends[i])
+    draw_trajectory(ax, trace, i, *k, end=end)
     ax.set_title(title)
     ax2 = axes[1, i]
     f_est = np.linalg.norm(np.asarray(trace.f_est)[:, i], axis=-1)
@@ -112,6 +130,8 @@ def trajectory_figure(geometry: maze_lib.Geometry, trace, titles: Sequence[str],
     ax2.plot(t, 1000 * dx, lw=1, label="dx (mm)")
     ax2.fill_between(t, 0, np.asarray(trace.mode)[:, i] * 5, step="post", alpha=0.15,
                      color="tab:orange", label="mode x 5")
+    if end is not None and end < t[-1]:
+      ax2.axvline(end, color="0.4", ls=":", lw=1, label="outcome")
     ax2.set_xlabel("t (s)")
     ax2.legend(fontsize=7)
   fig.tight_layout()

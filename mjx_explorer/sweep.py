@@ -20,6 +20,13 @@ Files in the out folder:
                Floats are the shortest text that round-trips their dtype (float32 or 64),
                so equal text means bitwise-equal numbers.
   summary.md, summary.json   success rate (Wilson 95 %), distributions, marginals, failures.
+
+Devices: each chunk is sharded over every JAX device (``sharding``: the instance axis split
+over ``Mesh(jax.devices(), ("instances",))``, the model replicated), padded with copies of
+its last instance to a multiple of the device count; the padded lanes are dropped and the
+rows written exactly as on one device. On several hosts (``JAX_COORDINATOR_ADDRESS`` set,
+see ``sharding.initialize_from_env``) every process runs the same command; process 0 alone
+reads and writes the out folder and decides which chunks to run.
 """
 
 from __future__ import annotations
@@ -592,9 +599,13 @@ def prepare_folder(out: Path, config: Config, scene) -> Results:
 
 @functools.lru_cache(maxsize=2)
 def runner_for(cfg):
-  """The ``experiment.Runner`` of a ``RolloutConfig`` (cached: one compile per process)."""
+  """The ``experiment.Runner`` of a ``RolloutConfig`` over every device (cached).
+
+  Cached: one compile per process. The mesh is ``sharding.mesh()``: one device or many.
+  """
   from mjx_explorer import experiment
-  return experiment.Runner(cfg)
+  from mjx_explorer import sharding
+  return experiment.Runner(cfg, mesh=sharding.mesh())
 
 
 def programs(runner) -> int:
@@ -657,20 +668,26 @@ def run(config: Config, out: str | Path | None = None, quiet: bool = True,
   """
   from mjx_explorer import progress as progress_lib
   from mjx_explorer import rollout as rollout_lib
+  from mjx_explorer import sharding
   out = Path(out or config.out)
   planned = plan(config)
   scene = scene_config(config, planned)
-  results = prepare_folder(out, config, scene)
+  primary = sharding.is_primary()  # on several hosts only process 0 touches the files
+  quiet = quiet or not primary
+  results = prepare_folder(out, config, scene) if primary else Results(columns(), {})
   csv_path = out / "results.csv"
   done = complete_chunks(config, results)
-  todo = [c for c in range(config.n_chunks) if c not in done]
+  pending = sharding.from_primary(np.array([c not in done for c in range(config.n_chunks)],
+                                            np.int32))
+  todo = [c for c in range(config.n_chunks) if pending[c]]
   if max_chunks is not None:
     todo = todo[:max_chunks]
   remaining = sum(min(config.chunk, config.instances - c * config.chunk) for c in todo)
   if not quiet:
     print(f"sweep {config.name}: {config.instances} instances ({config.n_cells} cells) in "
           f"{config.n_chunks} chunk(s) of {config.chunk}; robot {config.robot}, "
-          f"{config.duration:g} s; {len(done)} chunk(s) already done -> {out}", file=sys.stderr)
+          f"{config.duration:g} s; {len(done)} chunk(s) already done; "
+          f"{sharding.mesh().size} device(s) -> {out}", file=sys.stderr)
   cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner)
   runner = runner_for(cfg) if todo else None
   ran, finished = [], 0
@@ -696,15 +713,18 @@ def run(config: Config, out: str | Path | None = None, quiet: bool = True,
       if len(rows[0]) != len(columns()):  # rollout.metrics and metric_columns() disagree
         raise RuntimeError(f"a row has {len(rows[0])} cells, the header {len(columns())}")
       text = "".join(_csv_line(r) for r in rows)
-      if not csv_path.exists() or csv_path.stat().st_size == 0:
-        text = _csv_line(columns()) + text
-      _append(csv_path, text)
+      if primary:
+        if not csv_path.exists() or csv_path.stat().st_size == 0:
+          text = _csv_line(columns()) + text
+        _append(csv_path, text)
       finished += n_real
       ran.append(c)
       bar.update(finished, force=True, extra=note(c, finished))
       if on_chunk is not None:
         on_chunk(c)
   n_prog = programs(runner) if runner is not None else 0
+  if not primary:  # another host's process: it computed, process 0 wrote
+    return SweepResult(out, tuple(ran), (), n_prog, len(ran) == int(np.sum(pending)), None)
   final, _ = read_results(csv_path, config)
   complete = len(final.lines) == config.instances
   summary = None
@@ -893,7 +913,8 @@ def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
   Every lane holds the instance: XLA compiles a batch of B lanes into a program whose floats
   depend on B (the same instance gives other last bits at B = 2, 32 or 64, and a contact-rich
   episode then other outcomes), not on the lane, nor on recording a trace. At the sweep's
-  width the replay is bitwise the sweep's row (same backend); it costs one chunk's compute.
+  width the replay is bitwise the sweep's row (same backend and device count: the lanes
+  are sharded over the devices as the sweep's were); it costs one chunk's compute.
   """
   from mjx_explorer import rollout as rollout_lib
   lanes = rep.config.chunk
@@ -954,7 +975,9 @@ def replay_main(args: argparse.Namespace) -> int:
 
 
 def main(args: argparse.Namespace) -> int:
-  """``mjx-explorer sweep CONFIG.toml [--out DIR] [--quiet]``."""
+  """``mjx-explorer sweep CONFIG.toml [--out DIR] [--quiet]``; several hosts: see ``sharding``."""
+  from mjx_explorer import sharding
+  sharding.initialize_from_env()
   config = load_config(args.config)
   try:
     result = run(config, args.out, quiet=args.quiet)

@@ -67,6 +67,18 @@ def test_trajectory_and_time_figures_render(tmp_path):
   fig = plotting.trajectory_figure(geometry, trace, ["a", "b"], [(1000.0, 300.0)] * 2)
   plotting.save(fig, tmp_path / "traj.png")
   assert_png(tmp_path / "traj.png")
+  # After the outcome the path is grey: the live, mode-coloured part stops at `end`.
+  t = np.asarray(trace.t)[:, 0]
+  end = float(t[len(t) // 2])
+  fig = plotting.trajectory_figure(geometry, trace, ["a", "b"], [(1000.0, 300.0)] * 2,
+                                   ends=[end, t[-1]])
+  lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+  explore = lines["Exploration"].get_xydata()
+  assert np.isnan(explore[len(t) // 2 + 1:]).all() and not np.isnan(explore[:len(t) // 2]).all()
+  after = lines["after the outcome"].get_xydata()
+  assert np.isfinite(after[len(t) // 2 + 1:]).all()
+  assert "after the outcome" not in {ln.get_label() for ln in fig.axes[1].get_lines()}
+  plotting.save(fig, tmp_path / "traj_end.png")
   fig = plotting.time_figure(trace, ["self-tuning", "high"], [(1000.0, 300.0), (1000.0, 1000.0)])
   assert len(fig.axes) == 6
   plotting.save(fig, tmp_path / "sub" / "time.png")
