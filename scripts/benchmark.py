@@ -697,6 +697,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--json", type=Path, default=None, help="write the raw numbers here")
   p.add_argument("--mujoco-c", type=int, default=0,
                  help="also time MuJoCo C (mujoco.rollout) on this many threads (-1: all cores)")
+  p.add_argument("--mujoco-c-max-batch", type=int, default=4096,
+                 help="time MuJoCo C only at batch sizes up to this")
   p.add_argument("--from-json", type=Path, default=None,
                  help="measure nothing: print (and --write) the tables of an earlier --json")
   args = p.parse_args(argv)
@@ -741,7 +743,9 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"(setup {time.perf_counter() - t0:.1f} s)", flush=True)
     for batch in ([] if args.profile_only else args.batch):
       r = bench_one(sc, batch, args.repeats)
-      if args.mujoco_c:
+      if args.mujoco_c and batch <= args.mujoco_c_max_batch:
+        # C's throughput saturates once every thread has a few dozen instances: larger
+        # batches would only lengthen the run.
         nthread = os.cpu_count() if args.mujoco_c < 0 else args.mujoco_c
         r["mujoco_c"] = mujoco_c(sc, args.mazes, batch, args.steps, args.repeats, nthread)
       rows.append(r)

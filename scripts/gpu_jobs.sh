@@ -8,7 +8,7 @@ OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
 GPU_NAME=$(nvidia-smi --query-gpu=name --format=csv,noheader | head -1 | sed 's/NVIDIA //')
-BENCH_BATCH=${BENCH_BATCH:-1024,4096,16384}
+BENCH_BATCH=${BENCH_BATCH:-4096,16384}
 cli() { python3 -m mjx_explorer.cli "$@"; }
 for job in "$@"; do
   start=$(date +%s)
