@@ -361,9 +361,9 @@ def mujoco_c(sc: Scene, mazes: Sequence[str], batch: int, steps: int, repeats: i
 # ----------------------------------------------------------------------------- profile
 
 
-def _straight_planner(state, x, f, params, dt):
+def _straight_planner(state, x, f, params, dt, slot=None):
   """Planner stub: Exploration along the current direction, no FSM, no history."""
-  del x, f
+  del x, f, slot
   return state.replace(x_des=state.x_des + state.direction * params.v_explore * dt)
 
 
