@@ -195,19 +195,21 @@ def cmd_run(args: argparse.Namespace) -> int:
   scene_cfg = experiment.scene_for(instances, robot=args.robot)
   traced = len(instances) <= 8 and not args.no_plot
   cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,
-                                  trace_every=20 if traced else 0)
+                                  trace_every=20 if traced else 0, planner=args.planner)
   out = Path(args.out or f"runs/{Path(args.maze).stem}")
   worlds = experiment.worlds(scene_cfg, instances)
   params = experiment.stack_params([p for p in param_sets for _ in range(args.batch)])
   runner = experiment.Runner(cfg)
   print(f"maze {args.maze}: optimal path {geometry.length:.3f} m "
-        f"(CT* {geometry.length / v:.1f} s); robot {args.robot}; {len(instances)} instance(s), "
+        f"(CT* {geometry.length / v:.1f} s); robot {args.robot}, planner {args.planner}; "
+        f"{len(instances)} instance(s), "
         f"limit {duration:.0f} s", file=sys.stderr)
   met, trace = runner.run(worlds, params, experiment.keys(instances),
                           progress="run " if not args.quiet else False)
 
   out.mkdir(parents=True, exist_ok=True)
-  result = {"maze": args.maze, "robot": args.robot, "optimal_length": geometry.length,
+  result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,
+            "optimal_length": geometry.length,
             "duration_limit": duration, "profiles": {}}
   rows = []
   for j, p in enumerate(profiles):
@@ -276,6 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--maze", default="maze1", help="shipped maze name, a .toml path, or gen:SEED")
   p.add_argument("--profile", default="self-tuning", help="high, low, self-tuning or all")
   p.add_argument("--robot", default="panda", choices=["panda", "peg"])
+  p.add_argument("--planner", default="paper", choices=["paper", "robust"],
+                 help="the paper's literal planner (default) or the robust variant "
+                      "(docs/ROBUSTNESS.md)")
   p.add_argument("--duration", type=float, default=None, help="time limit, s")
   p.add_argument("--batch", type=int, default=1, help="randomised instances per profile")
   p.add_argument("--seed", type=int, default=0)

@@ -1,5 +1,6 @@
 """CLI: listing, validation and bad input (one line naming the field, exit 2, nothing written)."""
 
+import json
 import subprocess
 import sys
 
@@ -43,3 +44,19 @@ def test_run_bad_parameters_fail_before_compute_and_write_nothing(tmp_path, caps
   err = capsys.readouterr().err.strip().splitlines()
   assert len(err) == 1 and err[0].startswith("mjx-explorer: error:") and field in err[0]
   assert not out.exists()
+
+
+def test_run_planner_robust_completes_where_the_paper_planner_aborts(tmp_path):
+  """maze1, high impedance, peg, centred start: the literal planner aborts at 60 N
+  (in Exploration, no bounce, 0.32 m in), `--planner robust` completes; metrics.json names
+  the planner."""
+  common = ["run", "--robot", "peg", "--maze", "maze1", "--profile", "high", "--no-plot",
+            "--quiet", "--duration", "40"]
+  outcomes = {}
+  for planner in ("paper", "robust"):
+    out = tmp_path / planner
+    assert cli.main([*common, "--planner", planner, "--out", str(out)]) == 0
+    result = json.loads((out / "metrics.json").read_text())
+    assert result["planner"] == planner
+    outcomes[planner] = result["profiles"]["high"]["instances"][0]["outcome"]
+  assert outcomes == {"paper": "error", "robust": "success"}, outcomes
