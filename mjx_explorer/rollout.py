@@ -220,7 +220,9 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
   Args:
     cfg: static rollout config. m: the scene's MJX model (unbatched).
     worlds: batched ``World``. params: one ``Params`` for all, or batched.
-    state: batched ``State``.
+    state: batched ``State``. Every instance must have the same planner step count (true
+      for states from ``init_batch`` advanced together, as every caller here does): the
+      history is written at one slot shared by the batch (``planner.record``).
   """
   step = jax.vmap(lambda w, p, s, slot: control_step(cfg, m, w, p, s, slot),
                   in_axes=(0, params_axes(params), 0, None))
