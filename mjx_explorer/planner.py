@@ -124,7 +124,8 @@ def past(state: PlannerState, x: jax.Array, lag: Any) -> jax.Array:
   ``lag`` (traced int or float, rounded) is clamped to [0, L] (L + 1 slots); before ``lag``
   samples were pushed the oldest available one is returned (x0 of ``init`` while nothing was
   pushed). The same whether or not x_t was already ``record``-ed: its slot is count % (L + 1),
-  which no lag in [1, L] reads.
+  which no lag in [1, L] reads; the one exception is count 0, where that slot is also the
+  oldest and a recorded x_0 is returned instead of ``init``'s x0 (the same point at rest).
   """
   length = state.history.shape[0]
   lag = jnp.clip(_steps(lag), 0, length - 1)
