@@ -74,7 +74,9 @@ def draw_trajectory(ax, trace, index: int = 0, k_max: float | None = None,
   ax.plot(xd[:, 0], xd[:, 1], "r--", lw=1.0, label="desired", zorder=3)
   if not live.all():
     after = np.where(live[:, None], np.nan, x)
-    after[np.argmin(live) - 1] = x[np.argmin(live) - 1] if np.argmin(live) > 0 else np.nan
+    first = int(np.argmin(live))  # the first row after the outcome
+    if first > 0:
+      after[first - 1] = x[first - 1]  # joined to the live path
     ax.plot(after[:, 0], after[:, 1], color="0.6", lw=0.8, label="after the outcome", zorder=4)
   for m, colour in enumerate(MODE_COLOURS):
     pts = np.where((mode[:, None] == m) & live[:, None], x, np.nan)

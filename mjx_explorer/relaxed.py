@@ -222,17 +222,18 @@ def is_stuck(state: RelaxedState, x: jax.Array, params: params_lib.Params) -> ja
 
 
 def step(state: RelaxedState, x: jax.Array, f: jax.Array, params: params_lib.Params,
-         dt: Any) -> RelaxedState:
+         dt: Any, slot: Any = None) -> RelaxedState:
   """One control-loop pass of the relaxed FSM (module docstring; ``planner.step`` as T -> 0).
 
   Args:
     state: relaxed planner state. x: (2,) actual position, m. f: (2,) sensed force, N.
-    params: ``Params``. dt: control period, s.
+    params: ``Params``. dt: control period, s. slot: the ring-buffer slot shared by the
+    batch, or None (``planner.record``).
   """
   if isinstance(state, planner_lib.PlannerState):
     raise TypeError("relaxed.step needs a RelaxedState: start the rollout with "
                     "relaxed.init_state (rollout.init_state builds the exact planner's)")
-  state = planner_lib.record(state, x)  # first, as planner.step (a slot no read uses)
+  state = planner_lib.record(state, x, slot)  # first, as planner.step (a slot no read uses)
   t = state.temperature
   f_norm = safe_norm(f)
   w_e, w_b, w_r = state.w[0], state.w[1], state.w[2]
@@ -403,13 +404,16 @@ def _barrier_fwd(tree: Any, probe: jax.Array) -> tuple[Any, None]:
   return tree, None
 
 
+def _is_float(c: jax.Array) -> bool:
+  """A cotangent that carries numbers (not the float0 of an integer or boolean primal)."""
+  return c.dtype != jax.dtypes.float0 and jnp.issubdtype(c.dtype, jnp.inexact)
+
+
 def _barrier_bwd(_, ct: Any) -> tuple[Any, jax.Array]:
-  floats = [c for c in jax.tree_util.tree_leaves(ct)
-            if c.dtype != jax.dtypes.float0 and jnp.issubdtype(c.dtype, jnp.inexact)]
+  floats = [c for c in jax.tree_util.tree_leaves(ct) if _is_float(c)]
   bad = jnp.any(jnp.stack([~jnp.all(jnp.isfinite(c)) for c in floats]))
   ct = jax.tree_util.tree_map(
-      lambda c: c if c.dtype == jax.dtypes.float0 or not jnp.issubdtype(c.dtype, jnp.inexact)
-      else jnp.where(bad, jnp.zeros_like(c), c), ct)
+      lambda c: jnp.where(bad, jnp.zeros_like(c), c) if _is_float(c) else c, ct)
   return ct, bad.astype(jnp.float32)
 
 

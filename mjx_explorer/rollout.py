@@ -117,7 +117,7 @@ def plan_step(variant: str, state: planner_lib.PlannerState, x: jax.Array, f: ja
     return planner_lib.step(state, x, f, params, dt, slot)
   if variant == "relaxed":  # smooth planner for jax.grad; state from relaxed.init_state
     from mjx_explorer import relaxed
-    return relaxed.step(state, x, f, params, dt)
+    return relaxed.step(state, x, f, params, dt, slot)
   from mjx_explorer import planner_robust
   if variant == "robust":
     return planner_robust.step(state, x, f, params, dt, slot)
@@ -226,12 +226,11 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
   """
   step = jax.vmap(lambda w, p, s, slot: control_step(cfg, m, w, p, s, slot),
                   in_axes=(0, params_axes(params), 0, None))
-  lockstep = cfg.planner != "relaxed"
 
   def one(s, _):
     # Every instance of a batch has the same planner count (all start at 0 in `init_batch`
     # and step together), so the ring-buffer slot is one unbatched index: an in-place write.
-    slot = s.planner.count[0] % s.planner.history.shape[1] if lockstep else None
+    slot = s.planner.count[0] % s.planner.history.shape[1]
     return step(worlds, params, s, slot)
 
   if cfg.trace_every > 0:

@@ -79,6 +79,11 @@ def family(spec: str) -> str:
   return "gen-corner" if "corner" in kinds else "gen-smooth"
 
 
+def case_key(case: dict) -> str:
+  """A case's identity in a results file (its fields as sorted JSON)."""
+  return json.dumps(case, sort_keys=True)
+
+
 def degenerate(case: Case) -> bool:
   """Whether the start already counts as past the exit (a generated U-turn whose exit lies
   beside its entry, within the 4 half-widths of the success test): such an instance
@@ -401,7 +406,7 @@ def cmd_reclassify(args) -> int:
   z = np.load(folder / "traces.npz")
   for i, row in enumerate(data["rows"]):
     if row["outcome"] != "success" and f"{i}_x" in z:
-      tr = {k: z[f"{i}_{k}"] for k in ("t", "x", "x_des", "f_est", "f_true", "mode")}
+      tr = {k: z[f"{i}_{k}"] for k in TRACE_KEYS if f"{i}_{k}" in z}
       row["class"], row["info"] = classify(Case(**row["case"]), row, tr)
   data["classes"] = CLASSES
   (folder / name).write_text(json.dumps(data, indent=1))
@@ -484,16 +489,16 @@ def cmd_compare(args) -> int:
     z = np.load(out / "traces.npz") if (out / "traces.npz").exists() else {}
     for i, row in enumerate(old):
       tr = {k: z[f"{i}_{k}"] for k in TRACE_KEYS if f"{i}_{k}" in z} or None
-      prior[json.dumps(row["case"], sort_keys=True)] = (row, tr)
-  todo = [c for c in cases if json.dumps(dataclasses.asdict(c), sort_keys=True) not in prior]
+      prior[case_key(row["case"])] = (row, tr)
+  todo = [c for c in cases if case_key(dataclasses.asdict(c)) not in prior]
   print(f"  {len(cases) - len(todo)} cases kept from an earlier run, {len(todo)} to run",
         flush=True)
 
   def save(results, traces, final=False):
     rows, trs = [], {}
-    new = {json.dumps(dataclasses.asdict(c), sort_keys=True): i for i, c in enumerate(todo)}
+    new = {case_key(dataclasses.asdict(c)): i for i, c in enumerate(todo)}
     for c in cases:
-      key = json.dumps(dataclasses.asdict(c), sort_keys=True)
+      key = case_key(dataclasses.asdict(c))
       if key in prior:
         row, tr = prior[key]
       else:

@@ -81,7 +81,7 @@ def test_record_first_leaves_every_lag_readable_and_slot_write_equals_scatter():
     np.testing.assert_array_equal(planner.past(recorded, x_now, lag),
                                   planner.past(s, x_now, lag))
   # Batched: one unbatched slot for all instances equals each instance's own slot.
-  batch = jax.tree_util.tree_map(lambda a: jnp.stack([a, a + 0 * a]), s)
+  batch = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), s)
   xb = jnp.stack([x_now, -x_now])
   own = jax.vmap(planner.record)(batch, xb)
   slot = jax.vmap(planner.record, in_axes=(0, 0, None))(batch, xb, s.count % (length + 1))
