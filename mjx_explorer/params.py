@@ -50,6 +50,14 @@ class Params:
     variant: planner variant where the rollout is built with ``planner="switch"``:
       0 = the paper's literal planner, 1 = the robust variant (a traced switch, so both
       run in one compiled sweep). Not a tunable quantity.
+    reading: how the paper's planner reads two points Sec. III-C leaves open (``planner``'s
+      module docstring; the robust variant ignores it). 0 = the reference reading:
+      Bouncing's (alpha, beta) are computed once on entering it and Eq. 18 is tested in
+      Exploration only; 1 = "re-entry": Eq. 18 is also tested while Bouncing, and a robot
+      stuck there enters Bouncing again (Algorithm 2's Initialization runs again); 2 =
+      "every step": Algorithm 2's Initialization is re-evaluated every control step of
+      Bouncing (r_trend and F_ext of that step). A traced choice, so one compiled sweep
+      compares the readings. Not a tunable quantity; the relaxed planner implements 0 only.
   """
 
   k_max: Any = 1000.0
@@ -70,6 +78,7 @@ class Params:
   filter_hz: Any = 50.0
   pinv_damping: Any = 0.01
   variant: Any = 0.0
+  reading: Any = 0.0
 
 
 FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
@@ -142,6 +151,10 @@ def validate(params: Params) -> None:
   bad = (v["variant"] != 0) & (v["variant"] != 1)
   if np.any(bad):
     raise ParamsError(f"variant: must be 0 (paper) or 1 (robust), got {_first(v['variant'], bad)}")
+  bad = (v["reading"] != 0) & (v["reading"] != 1) & (v["reading"] != 2)
+  if np.any(bad):
+    raise ParamsError(
+        f"reading: must be 0 (once), 1 (re-entry) or 2 (every step), got {_first(v['reading'], bad)}")
   for name in ("k_null", "noise_std", "pinv_damping"):
     bad = v[name] < 0
     if np.any(bad):

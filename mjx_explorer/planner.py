@@ -9,7 +9,17 @@ Readings where the paper is silent (kept literal otherwise):
   * Algorithm 1's detector flags both reset when |F| < F_th_low (the contact has ended), so
     the next contact can change the direction again; r_nd is only used when it is fresh.
   * Bouncing's (alpha, beta) are computed once, on entering Bouncing, from
-    r_trend = x_t - x_{t-m} and the force at that step; they stay fixed while Bouncing.
+    r_trend = x_t - x_{t-m} and the force at that step; they stay fixed while Bouncing
+    (Algorithm 2 puts them under "Initialization"), and Eq. 18 is tested in Exploration
+    only. This is ``Params.reading`` 0, the reference. The paper does not say whether a
+    robot that is stuck again while Bouncing is "trapped" anew, nor whether r_trend,
+    which it says is "updated" every m steps, changes (alpha, beta) while Bouncing; the
+    two other readings are kept for sensitivity studies (docs/REPRODUCTION.md):
+    ``reading`` 1 ("re-entry") also tests Eq. 18 while Bouncing (in_mode >= h steps in
+    Bouncing), and a stuck robot enters Bouncing again: (alpha, beta) from that step's
+    r_trend and force, n_bounces += 1, the window restarts; ``reading`` 2 ("every step")
+    recomputes (alpha, beta) from the current r_trend and force at every step of
+    Bouncing.
   * "After the interaction forces decrease" reads |F| < F_th_low; Exploration then resumes
     along normalise(alpha, beta) with both detector flags reset.
   * Error (|F| > f_abort) is absorbing and holds x_d.
@@ -240,7 +250,8 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
 
   Transitions, evaluated on (x, f) with the history of past positions:
     Exploration -> Bouncing if stuck (Eq. 18): (alpha, beta) = bounce_direction(x - x_{t-m}, f)
-      computed once, n_bounces += 1;
+      computed once, n_bounces += 1 (``reading`` 1: Bouncing -> Bouncing likewise, unless
+      the force has fallen; ``reading`` 2: (alpha, beta) recomputed every Bouncing step);
     Bouncing -> Exploration if |F| < F_th_low: direction = normalise(alpha, beta) (kept if
       zero), detector flags reset;
     any -> Error if |F| > f_abort; Error is absorbing.
@@ -259,13 +270,15 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
   f_norm = safe_norm(f)
   mode = state.mode
   to_error = (mode == ERROR) | (f_norm > params.f_abort)
-  to_bounce = (mode == EXPLORE) & is_stuck(state, x, params) & ~to_error
   to_explore = (mode == BOUNCE) & (f_norm < params.f_low) & ~to_error
+  reenter = (mode == BOUNCE) & (params.reading == 1) & ~to_explore
+  to_bounce = ((mode == EXPLORE) | reenter) & is_stuck(state, x, params) & ~to_error
   new_mode = jnp.where(to_error, ERROR,
                        jnp.where(to_bounce, BOUNCE, jnp.where(to_explore, EXPLORE, mode)))
 
   r_trend = x - past(state, x, params.m)
-  bounce_dir = jnp.where(to_bounce, bounce_direction(r_trend, f), state.bounce_dir)
+  renew = to_bounce | ((params.reading == 2) & (new_mode == BOUNCE))
+  bounce_dir = jnp.where(renew, bounce_direction(r_trend, f), state.bounce_dir)
   direction = jnp.where(to_explore, safe_normalise(state.bounce_dir, state.direction),
                         state.direction)
   state = state.replace(
@@ -273,6 +286,6 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
       low_detected=state.low_detected & ~to_explore,
       high_detected=state.high_detected & ~to_explore,
       n_bounces=state.n_bounces + to_bounce.astype(jnp.int32),
-      in_mode=jnp.where(new_mode == mode, state.in_mode, 0))
+      in_mode=jnp.where((new_mode == mode) & ~to_bounce, state.in_mode, 0))
   state = jax.lax.switch(new_mode, (exploration, bouncing, _hold), state, x, f, params, dt)
   return tick(state)

@@ -28,6 +28,7 @@ Temperature lives in the planner state (``RelaxedState.temperature``, a float le
 ``init``), so ``step(state, x, f, params, dt)`` has the exact planner's signature and
 ``Params`` stays the paper's quantities. ``rollout.plan_step("relaxed", ...)`` runs it; start
 the rollout state with ``init_state`` (``rollout.init_state`` builds the exact planner's).
+It implements ``Params.reading`` 0 only (``tune`` refuses another reading for "grad").
 
 Soft metrics (``SoftMetrics``): survival S_t = prod (1 - p_exit) of "not yet past the exit"
 and A_t = prod (1 - g(|F| > f_abort)) of "not aborted";

@@ -241,10 +241,14 @@ def _maze_set(data: Mapping, key: str, source: str, default_seed: int) -> MazeSe
       heading=_range(t.get("heading", [0.0, 0.0]), source, f"{key}.heading"))
 
 
+_CHOICES = ("variant", "reading")
+"""``Params`` fields that pick a discrete variant of the method: never tuned."""
+
+
 def _check_bounds(source: str, name: str, lo: float, hi: float) -> None:
   field = f"tune.{name}"
-  if name == "variant" or name not in params_lib.FIELDS:
-    known = ", ".join(f for f in params_lib.FIELDS if f != "variant")
+  if name in _CHOICES or name not in params_lib.FIELDS:
+    known = ", ".join(f for f in params_lib.FIELDS if f not in _CHOICES)
     raise _err(source, field, f"not a tunable parameter (known: {known})")
   if not lo < hi:
     raise _err(source, field, f"empty bounds: lo {lo:g} >= hi {hi:g}")
@@ -316,6 +320,9 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     raise _err(source, "params." + str(err).split(": ", 1)[0], str(err).split(": ", 1)[-1]) \
         from None
   base_values = params_lib.to_dict(base)
+  if estimator == "grad" and base_values["reading"] != 0:
+    raise _err(source, "params.reading", "the relaxed planner of estimator \"grad\" "
+               "implements reading 0 only (use estimator \"es\")")
 
   tune = _table(data, "tune", source)
   if not tune:

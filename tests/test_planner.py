@@ -322,6 +322,69 @@ def test_bounce_to_explore_zero_bounce_dir_keeps_direction():
   np.testing.assert_allclose(s.direction, [0.0, 1.0], atol=1e-7)
 
 
+def _bouncing_state_with(reading, f_enter=(0.5, -8.0)):
+  p = P.replace(reading=jnp.float32(reading))
+  s = _run(step, _stuck_state(f=f_enter, params=p), [(0.0, 0.0)], [f_enter], p)
+  assert int(s.mode) == planner.BOUNCE and int(s.n_bounces) == 1
+  return s, p
+
+
+def test_reading_reentry_bounces_again_when_stuck_while_bouncing():
+  """Reading 1: after h steps in Bouncing without moving R_th, Bouncing is entered again
+  with (alpha, beta) of that step's trend and force; reading 0 keeps the first ones."""
+  f_wall = (-9.0, 0.5)  # a second wall, met while bouncing: pushes along -x
+  for reading in (0, 1):
+    s, p = _bouncing_state_with(reading)
+    dir0 = np.asarray(s.bounce_dir)
+    x = (0.0005, 0.0)  # pressed into the second wall: moves less than R_th
+    s = _run(step, s, [x] * (int(p.h) - 1), [f_wall] * (int(p.h) - 1), p)
+    assert int(s.mode) == planner.BOUNCE and int(s.n_bounces) == 1  # not before h steps
+    np.testing.assert_array_equal(s.bounce_dir, dir0)
+    assert bool(planner.is_stuck(s, jnp.asarray(x, jnp.float32), p))  # h steps in Bouncing
+    r_trend = jnp.asarray(x, jnp.float32) - planner.past(s, jnp.asarray(x, jnp.float32), p.m)
+    want = planner.bounce_direction(r_trend, jnp.asarray(f_wall, jnp.float32))
+    s2 = _run(step, s, [x], [f_wall], p)
+    assert int(s2.mode) == planner.BOUNCE
+    if reading == 0:
+      np.testing.assert_array_equal(s2.bounce_dir, dir0)
+      assert int(s2.n_bounces) == 1 and int(s2.in_mode) == int(s.in_mode) + 1
+    else:
+      assert not np.allclose(want, dir0)
+      np.testing.assert_allclose(s2.bounce_dir, want, atol=1e-7)
+      assert int(s2.n_bounces) == 2 and int(s2.in_mode) == 1  # the window restarts
+      np.testing.assert_allclose(s2.x_des - s.x_des, want * float(p.v_bounce) * DT, atol=1e-9)
+
+
+def test_reading_reentry_release_wins_over_reentry():
+  """Reading 1: a stuck robot whose force fell below F_th_low goes back to Exploration."""
+  s, p = _bouncing_state_with(1)
+  n = int(p.h) - 1
+  s = _run(step, s, [(0.0, 0.0)] * n, [(0.0, -8.0)] * n, p)
+  assert bool(planner.is_stuck(s, jnp.zeros(2), p))
+  s = _run(step, s, [(0.0, 0.0)], [(0.0, -4.0)], p)
+  assert int(s.mode) == planner.EXPLORE and int(s.n_bounces) == 1
+
+
+def test_reading_every_step_recomputes_alpha_beta():
+  """Reading 2: (alpha, beta) follow the current trend and force at every Bouncing step."""
+  s, p = _bouncing_state_with(2)
+  for i, f in enumerate([(-9.0, 0.5), (3.0, -6.0), (0.0, 8.0)]):
+    x = (0.0003 * (i + 1), 0.0)
+    prev = s
+    s = _run(step, s, [x], [f], p)
+    r_trend = jnp.asarray(x, jnp.float32) - planner.past(s, jnp.asarray(x, jnp.float32), p.m)
+    want = planner.bounce_direction(r_trend, jnp.asarray(f, jnp.float32))
+    assert int(s.mode) == planner.BOUNCE and int(s.n_bounces) == 1
+    np.testing.assert_allclose(s.bounce_dir, want, atol=1e-7)
+    np.testing.assert_allclose(s.x_des - prev.x_des, want * float(p.v_bounce) * DT, atol=1e-9)
+
+
+def test_reading_is_validated():
+  for bad in (-1.0, 0.5, 3.0):
+    with pytest.raises(params_lib.ParamsError, match="reading"):
+      params_lib.make(reading=bad)
+
+
 @pytest.mark.parametrize("mode", ["explore", "bounce"])
 def test_any_to_error_above_f_abort(mode):
   s = _init() if mode == "explore" else _bouncing_state()

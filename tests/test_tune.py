@@ -230,6 +230,8 @@ def test_projection_keeps_bounds_and_orderings():
     ("k_max = [-10.0, 1500.0]", "", "k_max"),              # stiffness must stay > 0
     ("k_maxx = [1.0, 2.0]", "", "k_maxx"),
     ("f_low = [6.0, 8.0]", "profile = \"self-tuning\"\nf_low = 9.0", "f_low"),
+    ("reading = [0.0, 2.0]", "", "reading"),               # a discrete choice, not tunable
+    ("k_max = [300.0, 1500.0]", "reading = 1", "reading"), # the relaxed planner has reading 0
 ])
 def test_infeasible_config_fails_before_compute_and_writes_nothing(
     tmp_path, capsys, tune_table, params_table, field):
