@@ -100,6 +100,24 @@ def test_panda_force_estimate_from_joint_torques_matches_contact_force():
   assert np.all(np.abs(ctrl) <= np.array(robot.TAU_MAX) + 1e-6)
 
 
+def test_null_space_torque_numpy_oracle():
+  """tau_st = (I - J^T J#^T) t with J# the damped pseudo-inverse, formed explicitly in
+  NumPy; with little damping it moves no task coordinate (J tau_st ~ 0)."""
+  rng = np.random.default_rng(0)
+  for _ in range(10):
+    u, _, vt = np.linalg.svd(rng.normal(size=(6, 7)))
+    jac = u @ np.diag(rng.uniform(0.3, 2.0, size=6)) @ vt[:6]  # a Panda-like conditioning
+    q, qd, q_null = rng.normal(size=7), rng.normal(size=7), rng.normal(size=7)
+    lam, k = 1e-2, 5.0
+    pinv = jac.T @ np.linalg.inv(jac @ jac.T + lam**2 * np.eye(6))
+    want = (np.eye(7) - jac.T @ pinv.T) @ (k * (q_null - q) - 2.0 * np.sqrt(k) * qd)
+    got = np.asarray(controller.null_space_torque(*(jnp.asarray(a, jnp.float32) for a in
+                                                    (jac, q, qd, q_null)), k, lam))
+    np.testing.assert_allclose(got, want, rtol=2e-4, atol=2e-4)
+    posture = k * (q_null - q) - 2.0 * np.sqrt(k) * qd
+    assert np.linalg.norm(jac @ got) < 2e-3 * np.linalg.norm(jac @ posture)
+
+
 def test_torque_limits_numpy_oracle():
   spec = robot.panda()
   rng = np.random.default_rng(0)
