@@ -79,6 +79,19 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, float]:
   return out
 
 
+def read_toml(path: str | Path) -> dict:
+  """A TOML config file as a dict; unreadable or invalid files are ``UserError``s."""
+  import tomllib
+  try:
+    text = Path(path).read_text(encoding="utf-8")
+  except OSError as err:
+    raise UserError(f"{path}: cannot read ({err.strerror})") from None
+  try:
+    return tomllib.loads(text)
+  except tomllib.TOMLDecodeError as err:
+    raise UserError(f"{path}: syntax: invalid TOML: {err}".replace("\n", " ")) from None
+
+
 def load_params_file(path: str) -> dict[str, float]:
   """Parameters from a JSON or TOML file (a flat table, or a ``[params]`` table)."""
   p = Path(path)
@@ -146,6 +159,21 @@ def _scalar_metrics(met: dict, i: int) -> dict:
     else:
       out[k] = float(x)
   return out
+
+
+def write_trajectory_plot(path: Path, geometry, trace, titles: Sequence[str],
+                          gains: Sequence[tuple[float, float]], ends) -> list[Path]:
+  """Saves ``plotting.trajectory_figure`` (the path after each outcome greyed) to ``path``.
+
+  Returns ``[path]``, or ``[]`` with one line on stderr where no plot can be drawn.
+  """
+  from mjx_explorer import plotting
+  try:
+    plotting.save(plotting.trajectory_figure(geometry, trace, titles, gains, ends=ends), path)
+  except RuntimeError as err:
+    print(f"mjx-explorer: no plot: {err}", file=sys.stderr)
+    return []
+  return [path]
 
 
 def default_duration(length: float, v_explore: float) -> float:
@@ -226,17 +254,11 @@ def cmd_run(args: argparse.Namespace) -> int:
   (out / "metrics.json").write_text(json.dumps(result, indent=1))
   written = [out / "metrics.json"]
   if trace is not None:
-    from mjx_explorer import plotting
-    try:
-      titles = [p if args.batch == 1 else f"{p} #{b}" for p in profiles for b in range(args.batch)]
-      fig = plotting.trajectory_figure(geometry, trace, titles, [
-          (float(param_sets[j].k_max), float(param_sets[j].k_min))
-          for j in range(len(profiles)) for _ in range(args.batch)],
-          ends=np.asarray(met["duration"]))
-      plotting.save(fig, out / "trajectory.png")
-      written.append(out / "trajectory.png")
-    except RuntimeError as err:
-      print(f"mjx-explorer: no plot: {err}", file=sys.stderr)
+    titles = [p if args.batch == 1 else f"{p} #{b}" for p in profiles for b in range(args.batch)]
+    gains = [(float(param_sets[j].k_max), float(param_sets[j].k_min))
+             for j in range(len(profiles)) for _ in range(args.batch)]
+    written += write_trajectory_plot(out / "trajectory.png", geometry, trace, titles, gains,
+                                     np.asarray(met["duration"]))
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
   return 0
 

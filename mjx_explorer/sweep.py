@@ -43,7 +43,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -287,15 +286,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
 
 def load_config(path: str | Path) -> Config:
   """Reads and validates a sweep TOML file; raises ``cli.UserError`` (one line)."""
-  try:
-    text = Path(path).read_text(encoding="utf-8")
-  except OSError as err:
-    raise cli.UserError(f"{path}: cannot read ({err.strerror})") from None
-  try:
-    data = tomllib.loads(text)
-  except tomllib.TOMLDecodeError as err:
-    raise cli.UserError(f"{path}: syntax: invalid TOML: {err}".replace("\n", " ")) from None
-  return parse_config(data, str(path))
+  return parse_config(cli.read_toml(path), str(path))
 
 
 # ------------------------------------------------------------------------------ instances
@@ -958,15 +949,10 @@ def replay_main(args: argparse.Namespace) -> int:
   (out / "metrics.json").write_text(json.dumps(result, indent=1) + "\n")
   written = [out / "metrics.json"]
   if trace is not None:
-    from mjx_explorer import plotting
-    try:
-      title = f"#{rep.index} {inst.maze} ({before['outcome']})"
-      fig = plotting.trajectory_figure(experiment.geometry(inst.maze), trace, [title],
-                                       [(vals["k_max"], vals["k_min"])])
-      plotting.save(fig, out / "trajectory.png")
-      written.append(out / "trajectory.png")
-    except RuntimeError as err:
-      print(f"mjx-explorer: no plot: {err}", file=sys.stderr)
+    written += cli.write_trajectory_plot(
+        out / "trajectory.png", experiment.geometry(inst.maze), trace,
+        [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
+        np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
   return 0
 

@@ -39,7 +39,6 @@ import json
 import math
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -381,15 +380,7 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
 
 def load_config(path: str | Path) -> Config:
   """Reads and validates a tuning TOML file; raises ``cli.UserError`` (one line)."""
-  try:
-    text = Path(path).read_text(encoding="utf-8")
-  except OSError as err:
-    raise cli.UserError(f"{path}: cannot read ({err.strerror})") from None
-  try:
-    data = tomllib.loads(text)
-  except tomllib.TOMLDecodeError as err:
-    raise cli.UserError(f"{path}: syntax: invalid TOML: {err}".replace("\n", " ")) from None
-  return parse_config(data, str(path))
+  return parse_config(cli.read_toml(path), str(path))
 
 
 # ------------------------------------------------------------------- normalised space
