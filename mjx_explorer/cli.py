@@ -203,6 +203,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     geometry = experiment.geometry(args.maze)
   except maze_lib.MazeError as err:
     raise UserError(str(err)) from None
+  if args.planner == "robust" and float(overrides.get("reading", 0.0)) != 0.0:
+    raise UserError("reading: a reading of the paper's planner; --planner robust has none")
   param_sets = []
   for p in profiles:
     values = dict(params_lib.PROFILES[p]) if not args.params or p != base_profile else {}

@@ -265,6 +265,11 @@ def parse_config(data: Mapping, source: str = "<config>") -> Config:
     if k in fixed or k in dict(grid):
       raise _err(source, f"random.{k}", "also set in [params] or [grid]")
     rand.append((k, _range(v, source, f"random.{k}")))
+  if planner == "robust" and (fixed.get("reading", 0.0) != 0.0
+                              or any(x != 0.0 for x in dict(grid).get("reading", ()))):
+    where = "grid.reading" if "reading" in dict(grid) else "params.reading"
+    raise _err(source, where, "a reading of the paper's planner: planner \"robust\" has none "
+               "(use planner \"paper\" or \"switch\")")
 
   world = _table(data, "world", source)
   extra = [k for k in world if k not in WORLD_KEYS]

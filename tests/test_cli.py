@@ -37,6 +37,8 @@ def test_validate_broken_maze_file_one_line_nonzero(tmp_path):
     (["--profile", "medium"], "profile"),
     (["--maze", "nosuchmaze"], "nosuchmaze"),
     (["--set", "k_maxx=5"], "k_maxx"),
+    (["--set", "reading=3"], "reading"),
+    (["--set", "reading=1", "--planner", "robust"], "reading"),
 ])
 def test_run_bad_parameters_fail_before_compute_and_write_nothing(tmp_path, capsys, argv, field):
   out = tmp_path / "run"

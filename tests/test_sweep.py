@@ -228,6 +228,11 @@ BAD = [
     ("unknown_world_key", ("[world]\n", "[world]\nwind = 1\n"), "world.wind: unknown key"),
     ("bad_robot", ('robot = "peg"', 'robot = "ur5"'), "robot: must be one of"),
     ("bad_friction", ("friction = [0.3, 0.6]", "friction = [0.0, 0.6]"), "world.friction"),
+    ("bad_reading", ("f_high = [7.0, 9.0]", "reading = [0.0, 4.0]"),
+     "grid.reading: instance 1 (cell 1): reading: must be 0"),
+    ("reading_with_robust", ('duration = 5.0\nout = "{out}"\n\n[params]\n',
+                             'planner = "robust"\nduration = 5.0\nout = "{out}"\n\n[params]\n'
+                             'reading = 1.0\n'), "params.reading: a reading of"),
 ]
 
 
