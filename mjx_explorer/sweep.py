@@ -12,7 +12,8 @@ parameters, start perturbation, friction, noise seed and generated-maze seed com
 
 Files in the out folder:
   sweep.json   manifest written before any compute: format, the normalised config, its
-               sha256 ``config_hash``, the scene slots (robot, n_walls, n_clutter), chunking.
+               sha256 ``config_hash``, the scene slots (robot, n_walls, n_clutter), chunking,
+               the JAX backend and device count it was started on.
   results.csv  one row per instance (``COLUMNS``): index, chunk, cell, maze (concrete, e.g.
                ``gen:123``), lateral (m), heading (deg), friction ('' = the model's), seed
                (sensor-noise PRNG), every ``Params`` field, every metric of
@@ -542,11 +543,18 @@ def _append(path: Path, text: str) -> None:
     os.fsync(f.fileno())
 
 
+def devices() -> dict:
+  """The JAX backend and device count the sweep's chunks are sharded over (``sharding``)."""
+  import jax
+  return {"backend": jax.default_backend(), "count": jax.device_count()}
+
+
 def manifest(config: Config, scene) -> dict:
+  """sweep.json. ``devices`` records where the folder was started (not checked on resume)."""
   return {"format": FORMAT, "config_hash": config.hash, "config": config.to_dict(),
           "source": config.source, "n_chunks": config.n_chunks,
           "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter},
-          "columns": list(columns())}
+          "columns": list(columns()), "devices": devices()}
 
 
 def read_manifest(path: Path) -> dict:
@@ -865,6 +873,7 @@ class Replay:
   scene: Any
   planned: Planned
   row: dict[str, str]
+  devices: dict | None = None  # the manifest's, where it has them
 
 
 def parse_replay(spec: str) -> tuple[Path, int]:
@@ -900,7 +909,7 @@ def load_replay(spec: str) -> Replay:
   s = man["scene"]
   scene = scene_lib.SceneConfig(robot=s["robot"], n_walls=int(s["n_walls"]),
                                 n_clutter=int(s["n_clutter"]))
-  return Replay(path, index, config, scene, planned, row)
+  return Replay(path, index, config, scene, planned, row, man.get("devices"))
 
 
 def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
@@ -935,6 +944,11 @@ def replay_main(args: argparse.Namespace) -> int:
         f"heading {inst.heading:.3g} deg, friction {inst.friction}, seed {inst.seed}; robot "
         f"{rep.config.robot}, limit {rep.config.duration:g} s; {rep.config.chunk} identical lanes "
         "(the sweep's batch width: bitwise the same floats)", file=sys.stderr)
+  here = devices()
+  if rep.devices is not None and rep.devices != here:
+    print(f"note: the sweep started on {rep.devices['count']} {rep.devices['backend']} "
+          f"device(s), this replay runs on {here['count']} {here['backend']}: the floats, and "
+          "so a contact-rich outcome, may differ", file=sys.stderr)
   met, trace = run_replay(rep, 20 if traced else 0, progress=not args.quiet)
   cells = dict(zip(metric_columns(), metric_cells(met, 0)))
   before = {k: rep.row[k] for k in metric_columns()}

@@ -44,7 +44,9 @@ def spy(*args):
 spy._cache_size = jitted._cache_size
 runner._advance = spy
 result = sweep.run(config, sys.argv[2])
+manifest = json.load(open(sys.argv[2] + "/sweep.json"))
 json.dump({"device_count": jax.device_count(), "complete": result.complete,
+           "manifest_devices": manifest["devices"],
            "programs": result.programs, "calls": seen}, open(sys.argv[3], "w"))
 """
 
@@ -79,6 +81,7 @@ def runs(tmp_path_factory):
 def test_sharded_program_spans_two_devices(runs):
   for n, (_, layout) in runs.items():
     assert layout["device_count"] == n and layout["complete"] and layout["programs"] == 1
+    assert layout["manifest_devices"] == {"backend": "cpu", "count": n}
     assert len(layout["calls"]) == 2  # one segment per chunk, both chunks
     lanes = -(-3 // n) * n  # the chunk's 3 lanes padded to a multiple of n: 3 or 4
     for call in layout["calls"]:

@@ -95,6 +95,7 @@ def test_sweep_writes_results_and_summary(ref):
   man = json.loads((out / "sweep.json").read_text())
   assert man["config_hash"] == config.hash and man["config"] == config.to_dict()
   assert man["scene"] == {"robot": "peg", "n_walls": 8, "n_clutter": 0}
+  assert man["devices"] == {"backend": "cpu", "count": 1}
 
 
 def test_instances_do_not_depend_on_chunking(ref):
@@ -271,6 +272,15 @@ def test_replay_reproduces_the_row(ref, tmp_path, capsys):
   assert got["lanes"] == config.chunk  # the sweep's batch width: the same program's floats
   assert got["instance"]["maze"] == row["maze"] and got["instance"]["seed"] == int(row["seed"])
   assert (out / "trajectory.png").stat().st_size > 0
-  capsys.readouterr()
+  assert "note:" not in capsys.readouterr().err  # the same devices as the sweep
+  man_path = result.out / "sweep.json"
+  man = json.loads(man_path.read_text())
+  try:  # a sweep started on 2 GPUs: the replay says so and still runs
+    man_path.write_text(json.dumps(dict(man, devices={"backend": "gpu", "count": 2})))
+    assert cli.main(["run", "--replay", f"{csv_path}:{row['index']}", "--out", str(out),
+                     "--quiet", "--no-plot"]) == 0
+    assert "note: the sweep started on 2 gpu device(s)" in capsys.readouterr().err
+  finally:
+    man_path.write_text(json.dumps(man, indent=1) + "\n")
   assert cli.main(["run", "--replay", f"{csv_path}:99", "--out", str(out)]) == 2
   assert "index 99 not in" in capsys.readouterr().err
