@@ -4,6 +4,9 @@
 set -uo pipefail
 python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site .whl/*.whl || exit 1
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1
+# The carried wheels must be one release of mujoco, mujoco-core and mujoco-studio (pin
+# mujoco-core too when downloading them: unpinned it is the newest, and mujoco refuses it).
+python3 -c "import mujoco, mujoco.mjx" >/dev/null 2>&1 || { python3 -c "import mujoco.mjx" 2>&1 | tail -3; exit 1; }
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$OUT/gpu.txt"
