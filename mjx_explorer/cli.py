@@ -79,13 +79,17 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, float]:
   return out
 
 
+def _read_text(path: str | Path) -> str:
+  try:
+    return Path(path).read_text(encoding="utf-8")
+  except OSError as err:
+    raise UserError(f"{path}: cannot read ({err.strerror})") from None
+
+
 def read_toml(path: str | Path) -> dict:
   """A TOML config file as a dict; unreadable or invalid files are ``UserError``s."""
   import tomllib
-  try:
-    text = Path(path).read_text(encoding="utf-8")
-  except OSError as err:
-    raise UserError(f"{path}: cannot read ({err.strerror})") from None
+  text = _read_text(path)
   try:
     return tomllib.loads(text)
   except tomllib.TOMLDecodeError as err:
@@ -94,20 +98,16 @@ def read_toml(path: str | Path) -> dict:
 
 def load_params_file(path: str) -> dict[str, float]:
   """Parameters from a JSON or TOML file (a flat table, or a ``[params]`` table)."""
-  p = Path(path)
-  try:
-    text = p.read_text()
-  except OSError as err:
-    raise UserError(f"{path}: cannot read ({err.strerror})") from None
-  try:
-    if p.suffix == ".json":
+  if Path(path).suffix == ".json":
+    text = _read_text(path)
+    try:
       data = json.loads(text)
-    else:
-      import tomllib
-      data = tomllib.loads(text)
-  except ValueError as err:
-    raise UserError(f"{path}: {str(err).splitlines()[0]}") from None
-  data = data.get("params", data)
+    except ValueError as err:
+      raise UserError(f"{path}: {str(err).splitlines()[0]}") from None
+  else:
+    data = read_toml(path)
+  if isinstance(data, dict):
+    data = data.get("params", data)
   if not isinstance(data, dict):
     raise UserError(f"{path}: params: expected a table")
   bad = [k for k in data if k not in params_lib.FIELDS and k != "profile"]

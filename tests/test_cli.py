@@ -30,6 +30,24 @@ def test_validate_broken_maze_file_one_line_nonzero(tmp_path):
   assert len(lines) == 1 and "bad.toml" in lines[0] and "channel_width" in lines[0]
 
 
+@pytest.mark.parametrize("name, text, field", [
+    ("list.json", "[1, 2]", "params: expected a table"),
+    ("broken.json", "{\"k_max\": ", "broken.json: Expecting value"),
+    ("broken.toml", "k_max = = 3", "broken.toml: syntax: invalid TOML"),
+    ("unknown.toml", "[params]\nkmax = 3.0", "kmax: unknown parameter"),
+    ("missing.json", None, "cannot read"),
+])
+def test_run_bad_params_file_is_one_line_and_writes_nothing(tmp_path, capsys, name, text, field):
+  path = tmp_path / name
+  if text is not None:
+    path.write_text(text)
+  out = tmp_path / "run"
+  assert cli.main(["run", "--robot", "peg", "--params", str(path), "--out", str(out)]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and err[0].startswith(f"mjx-explorer: error: {path}") and field in err[0]
+  assert not out.exists()
+
+
 @pytest.mark.parametrize("argv, field", [
     (["--set", "k_min=2000"], "k_min"),
     (["--set", "k_max=-5"], "k_max"),
