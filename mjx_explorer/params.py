@@ -51,7 +51,8 @@ class Params:
       0 = the paper's literal planner, 1 = the robust variant (a traced switch, so both
       run in one compiled sweep). Not a tunable quantity.
     reading: how the paper's planner reads two points Sec. III-C leaves open (``planner``'s
-      module docstring; the robust variant ignores it). 0 = the reference reading:
+      module docstring; the robust variant has none: ``run`` and ``sweep`` refuse a reading
+      with planner "robust", and "switch" instances of variant 1 ignore it). 0 = the reference reading:
       Bouncing's (alpha, beta) are computed once on entering it and Eq. 18 is tested in
       Exploration only; 1 = "re-entry": Eq. 18 is also tested while Bouncing, and a robot
       stuck there enters Bouncing again (Algorithm 2's Initialization runs again); 2 =
