@@ -186,8 +186,9 @@ class World:
 
   Model fields (leading axis = geoms / bodies of the whole model):
     geom_pos, geom_quat, geom_size, geom_rbound, geom_aabb, body_pos; the contact fields
-    geom_friction (sliding, torsional, rolling) and geom_solref (time constant s, damping
-    ratio), equal on every colliding geom (``Ids.contact_geoms``).
+    geom_friction (sliding, torsional, rolling), geom_solref (time constant s, damping
+    ratio) and geom_solimp (dmin, dmax, width m, midpoint, power), equal on every colliding
+    geom (``Ids.contact_geoms``).
   Task fields:
     qpos0: (nq,) initial joint positions (arm IK solution or peg position, screws at 0).
     ctrl0: (nu,) initial command (gravity compensation at qpos0), N m.
@@ -206,6 +207,7 @@ class World:
   geom_aabb: jax.Array
   geom_friction: jax.Array
   geom_solref: jax.Array
+  geom_solimp: jax.Array
   body_pos: jax.Array
   qpos0: jax.Array
   ctrl0: jax.Array
@@ -221,7 +223,7 @@ class World:
 
 
 MODEL_FIELDS = ("geom_pos", "geom_quat", "geom_size", "geom_rbound", "geom_aabb",
-                "geom_friction", "geom_solref", "body_pos")
+                "geom_friction", "geom_solref", "geom_solimp", "body_pos")
 
 
 def wall_fields(config: SceneConfig, geometry: maze_lib.Geometry) -> dict[str, np.ndarray]:
@@ -254,41 +256,48 @@ def solve_ik(config: SceneConfig, x_target: np.ndarray, rot_target: np.ndarray =
              tol: float = 1e-6) -> np.ndarray:
   """Damped least-squares IK (MuJoCo C) for the tool centre point and orientation.
 
+  Starts from ``q_seed``; where that ends in a local minimum (a target far to the side of the
+  base, where the seed's first joint points away), it starts once more from the seed with the
+  first joint turned towards the target (``atan2(y, x)``). A target reached from ``q_seed``
+  gives the same joints as before this second start existed.
+
   Raises:
-    ValueError: the pose is not reached within the joint limits.
+    ValueError: the pose is not reached within the joint limits from either start.
   """
   mc = model(config)
   idx = ids(config)
   dc = mujoco.MjData(mc)
-  q = np.array(q_seed, float)
   lo, hi = mc.jnt_range[:7, 0], mc.jnt_range[:7, 1]
   jacp, jacr = np.zeros((3, mc.nv)), np.zeros((3, mc.nv))
-  err = np.inf
-  for _ in range(iters):
-    dc.qpos[:7] = q
-    mujoco.mj_kinematics(mc, dc)
-    mujoco.mj_comPos(mc, dc)
-    x = dc.site_xpos[idx.tcp_site]
-    rot = dc.site_xmat[idx.tcp_site].reshape(3, 3)
-    e_rot = 0.5 * sum(np.cross(rot[:, i], rot_target[:, i]) for i in range(3))
-    e = np.concatenate([x_target - x, e_rot])
-    err = np.linalg.norm(e)
-    if err < tol:
-      break
-    mujoco.mj_jacSite(mc, dc, jacp, jacr, idx.tcp_site)
-    jac = np.concatenate([jacp[:, :7], jacr[:, :7]])
-    dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), e)
-    q = np.clip(q + dq, lo + 1e-3, hi - 1e-3)
-  if err > 1e-4:
-    raise ValueError(f"start pose: IK did not reach {np.round(x_target, 3).tolist()} "
-                     f"(residual {err:.2e}): outside the Panda's reach with the peg vertical")
-  return q
+  turned = np.array(q_seed, float)
+  turned[0] = np.clip(math.atan2(x_target[1], x_target[0]), lo[0] + 1e-3, hi[0] - 1e-3)
+  for seed in (np.array(q_seed, float), turned):
+    q, err = seed, np.inf
+    for _ in range(iters):
+      dc.qpos[:7] = q
+      mujoco.mj_kinematics(mc, dc)
+      mujoco.mj_comPos(mc, dc)
+      x = dc.site_xpos[idx.tcp_site]
+      rot = dc.site_xmat[idx.tcp_site].reshape(3, 3)
+      e_rot = 0.5 * sum(np.cross(rot[:, i], rot_target[:, i]) for i in range(3))
+      e = np.concatenate([x_target - x, e_rot])
+      err = np.linalg.norm(e)
+      if err < tol:
+        break
+      mujoco.mj_jacSite(mc, dc, jacp, jacr, idx.tcp_site)
+      jac = np.concatenate([jacp[:, :7], jacr[:, :7]])
+      dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(6), e)
+      q = np.clip(q + dq, lo + 1e-3, hi - 1e-3)
+    if err <= 1e-4:
+      return q
+  raise ValueError(f"start pose: IK did not reach {np.round(x_target, 3).tolist()} "
+                   f"(residual {err:.2e}): outside the Panda's reach with the peg vertical")
 
 
-def contact_fields(config: SceneConfig, friction: float | None = None,
-                   solref_timeconst: float | None = None,
-                   solref_dampratio: float | None = None) -> dict[str, np.ndarray]:
-  """``geom_friction`` and ``geom_solref`` with one instance's contact values.
+def contact_fields(config: SceneConfig, **contact_values: float | None) -> dict[str, np.ndarray]:
+  """``geom_friction``, ``geom_solref`` and ``geom_solimp`` with one instance's contact values.
+
+  ``contact_values``: the keywords of ``contact.values`` (``contact.KEYS``).
 
   Every colliding geom gets the same values, so MuJoCo's combination rules (max friction,
   solmix-weighted solref) leave them unchanged for every pair. ``None``: the nominal value.
@@ -296,24 +305,25 @@ def contact_fields(config: SceneConfig, friction: float | None = None,
   Raises:
     ValueError: a value MuJoCo would not honour (``contact.check``).
   """
-  contact.check(friction, solref_timeconst, solref_dampratio, config.timestep)
+  contact.check(**contact_values, timestep=config.timestep)
   mc = model(config)
   c = list(ids(config).contact_geoms)
   geom_friction, geom_solref = mc.geom_friction.copy(), mc.geom_solref.copy()
-  v = contact.values(friction, solref_timeconst, solref_dampratio)
+  geom_solimp = mc.geom_solimp.copy()
+  v = contact.values(**contact_values)
   geom_friction[c, 0] = v["friction"]
   geom_solref[c] = [v["solref_timeconst"], v["solref_dampratio"]]
-  return {"geom_friction": geom_friction, "geom_solref": geom_solref}
+  geom_solimp[c] = contact.solimp(v["solimp_dmin"], v["solimp_width"])
+  return {"geom_friction": geom_friction, "geom_solref": geom_solref, "geom_solimp": geom_solimp}
 
 
 def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float = 0.0,
-               heading_deg: float = 0.0, friction: float | None = None,
-               solref_timeconst: float | None = None,
-               solref_dampratio: float | None = None) -> World:
+               heading_deg: float = 0.0, **contact_values: float | None) -> World:
   """The per-instance world (numpy leaves) of one maze, one start perturbation and contact.
 
-  ``friction``, ``solref_timeconst`` (s) and ``solref_dampratio`` set the contact of every
-  colliding pair (``contact_fields``); ``None`` means the nominal value.
+  ``contact_values`` (``contact.KEYS``: friction, solref_timeconst s, solref_dampratio,
+  solimp_dmin, solimp_width m) set the contact of every colliding pair (``contact_fields``);
+  ``None`` or absent means the nominal value.
   """
   mc = model(config)
   idx = ids(config)
@@ -325,7 +335,7 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
     walls = {k: np.asarray(v, float) for k, v in window_lib.slot_fields(
         maze_walls, *window_lib.nearest(maze_walls, x0[:2], config.window,
                                         config.window_reach())[:2], config.wall_geom).items()}
-  fields = contact_fields(config, friction, solref_timeconst, solref_dampratio)
+  fields = contact_fields(config, **contact_values)
   geom_pos, geom_quat = mc.geom_pos.copy(), mc.geom_quat.copy()
   geom_size, geom_rbound = mc.geom_size.copy(), mc.geom_rbound.copy()
   geom_aabb = mc.geom_aabb.copy()
@@ -391,6 +401,7 @@ def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:
     geom = spec.geom(name)
     geom.friction = np.asarray(world.geom_friction[g], float)
     geom.solref = np.asarray(world.geom_solref[g], float)
+    geom.solimp = np.asarray(world.geom_solimp[g], float)
   return spec.compile()
 
 
