@@ -27,6 +27,27 @@ def _read_text(path: str | Path) -> str:
     return Path(path).read_text(encoding="utf-8")
   except OSError as err:
     raise UserError(f"{path}: cannot read ({err.strerror})") from None
+  except UnicodeDecodeError as err:
+    raise UserError(f"{path}: file: not UTF-8 text (byte 0x{err.object[err.start]:02x} at "
+                    f"offset {err.start})") from None
+
+
+def out_folder(path: str | Path, label: str) -> Path:
+  """An output folder checked before any compute: not a file, under a writable folder.
+
+  Raises:
+    UserError: ``<label>: <path> ...`` (label: ``--out`` or ``<config>: out``).
+  """
+  import os
+  path = Path(path)
+  if path.exists() and not path.is_dir():
+    raise UserError(f"{label}: {path} is a file, not a folder")
+  base = next(p for p in (path, *path.parents) if p.exists())
+  if not base.is_dir():
+    raise UserError(f"{label}: {path}: {base} is a file, not a folder")
+  if not os.access(base, os.W_OK | os.X_OK):
+    raise UserError(f"{label}: {path}: {base} is not writable")
+  return path
 
 
 def read_toml(path: str | Path) -> dict:
@@ -203,7 +224,8 @@ def param_values(table: Mapping, source: str, section: str = "params") -> dict[s
   """``[params]``: field -> number (as float), ``profile`` -> a profile name."""
   out: dict[str, Any] = {}
   for k, v in table.items():
-    field = f"{section}.{param_name(k, source, f'{section}.{k}')}"
+    name = f"{section}.{k}" if section else k  # "": a flat table (a params file)
+    field = param_name(k, source, name) and name
     if k == "profile":
       out[k] = profile_name(v, source, field)
     elif not is_num(v):
@@ -286,3 +308,77 @@ def feasible_box(base: Mapping[str, float], names: Sequence[str], lo: Sequence[f
     if not a <= base[k] <= b:
       raise error(source, f"{section}.{k}", f"initial value {base[k]:g} (from [params] or the "
                   f"paper) outside the bounds [{a:g}, {b:g}]")
+
+
+# ------------------------------------------------------------------ fields that are read
+
+
+_NO_SWITCH = "is read by planner \"switch\" only (it picks the paper's or the robust planner " \
+             "per instance)"
+_PEG = "the floating peg (robot \"peg\") has no orientation control and no null space"
+IGNORED: dict[tuple[str, str], dict[str, str]] = {
+    ("planner", "paper"): {"variant": _NO_SWITCH},
+    ("planner", "robust"): {"variant": _NO_SWITCH,
+                            "reading": "a reading of the paper's planner: planner \"robust\" "
+                                       "has none (use planner \"paper\" or \"switch\")"},
+    ("robot", "peg"): {"k_rot": _PEG, "zeta_rot": _PEG, "k_null": _PEG},
+}
+"""Params fields that a planner or robot does not read: a value other than the default is
+refused (it would be recorded in the results as if it had been used)."""
+
+
+def unread(name: str, values: Any, planner: str | None = None, robot: str | None = None,
+           tuned: bool = False) -> str | None:
+  """Why setting ``name`` to ``values`` (a number, or numbers of a grid or range) means
+  nothing under ``planner`` and ``robot``, or None. ``tuned``: any value (tuning it)."""
+  for key in (("planner", planner), ("robot", robot)):
+    reason = IGNORED.get(key, {}).get(name)
+    if reason is None:
+      continue
+    default = float(getattr(params_lib.Params(), name))
+    vals = values if isinstance(values, (list, tuple)) else [values]
+    if tuned or any(float(v) != default for v in vals):
+      return f"{reason}; refused rather than recorded as used (default {default:g})"
+  return None
+
+
+def check_read(sections: Mapping[str, Mapping[str, Any]], source: str, planner: str | None,
+               robot: str | None, tuned: Collection[str] = ()) -> None:
+  """``unread`` over config sections (``{"params": {...}, "grid": {...}}``); the first
+  problem is ``<source>: <section>.<field>: ...``."""
+  for section, table in sections.items():
+    for name, v in table.items():
+      if name == "profile":
+        continue
+      problem = unread(name, v, planner, robot, tuned=section in tuned)
+      if problem:
+        raise error(source, f"{section}.{name}", problem)
+
+
+# ------------------------------------------------------------------ memory before work
+
+
+def available_memory() -> int | None:
+  """Bytes of memory available now (Linux /proc/meminfo), or None where unknown."""
+  try:
+    for line in Path("/proc/meminfo").read_text().splitlines():
+      if line.startswith("MemAvailable:"):
+        return int(line.split()[1]) * 1024
+  except (OSError, ValueError, IndexError):
+    pass
+  return None
+
+
+PLANNED_BYTES = 4096
+"""Host memory one planned instance of a study takes before any compute (its Instance,
+Params values, row text), bytes; an upper estimate."""
+
+
+def check_memory(n: int, bytes_each: int, source: str, field: str, what: str) -> None:
+  """Refuses ``n`` items of ``bytes_each`` that need more than half the available memory."""
+  have = available_memory()
+  need = n * bytes_each
+  if have is not None and need > have / 2:
+    raise error(source, field, f"{n} {what} need about {need / 2**30:.3g} GiB "
+                f"({bytes_each} B each) before any compute, more than half the "
+                f"{have / 2**30:.3g} GiB available; split the study")

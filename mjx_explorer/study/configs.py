@@ -22,6 +22,7 @@ from mjx_explorer.config import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.world import catalog
 from mjx_explorer.world import contact as contact_lib
+from mjx_explorer.world import limits
 
 ROBOTS = ("panda", "peg")
 PLANNERS = ("paper", "robust", "switch")
@@ -157,24 +158,74 @@ class SweepConfig:
 
 
 def check_planner(planner: str, fixed: Mapping, grid: Mapping, source: str,
-                  field: str = "params.reading") -> None:
-  """The one planner rule: planner "robust" has no reading of the paper's planner."""
-  if planner == "robust" and (float(fixed.get("reading", 0.0)) != 0.0
-                              or any(float(x) != 0.0 for x in grid.get("reading", ()))):
-    raise error(source, "grid.reading" if "reading" in grid else field,
-                "a reading of the paper's planner: planner \"robust\" has none "
-                "(use planner \"paper\" or \"switch\")")
+                  field: str = "params.reading", robot: str | None = None,
+                  random: Mapping = ()) -> None:
+  """The fields-that-are-read rule (``config.IGNORED``): a value the planner or robot does not
+  read (a reading under "robust", a variant outside "switch", ...) is refused."""
+  config_lib.check_read({"params": fixed, "grid": grid, "random": dict(random)}, source,
+                        planner, robot)
+
+
+def _generator_width(generator: Mapping) -> float:
+  return float(generator.get("channel_width",
+                             inspect.signature(catalog.generate).parameters["channel_width"].default))
+
+
+def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {}) -> None:
+  """Every start offset in ``lateral`` (m) keeps the peg in each maze's channel
+  (``limits.start_problem``); generated mazes have the generator's channel width."""
+  for spec in specs:
+    width = (_generator_width(generator) if spec.startswith("gen:") else
+             catalog.geometry(spec).channel_width)
+    problem = limits.start_problem(width, lateral)
+    if problem:
+      raise error(source, field, f"{spec}: {problem}")
+
+
+def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
+  """The ``generator`` options of ``catalog.generate``, typed by its defaults and held to the
+  physical limits (a channel the peg fits, positive sizes, bounded walls)."""
+  sig = inspect.signature(catalog.generate).parameters
+  out = {}
+  for k, v in table.items():
+    f = f"{field}.{k}"
+    if k not in GENERATOR_KEYS:
+      raise error(source, f, f"unknown option (expected {', '.join(GENERATOR_KEYS)})")
+    default = sig[k].default
+    if isinstance(default, tuple):
+      lo, hi = config_lib.check_range(v, source, f, positive=True)
+      if isinstance(default[0], int) and not (float(lo).is_integer() and float(hi).is_integer()):
+        raise error(source, f, f"must be a range of integers, got {v!r}")
+      out[k] = (int(lo), int(hi)) if isinstance(default[0], int) else (lo, hi)
+      continue
+    if k == "max_walls":
+      out[k] = config_lib.value(v, Field("int", lo=1), source, f)
+      if out[k] > limits.MAX_WALLS:
+        raise error(source, f, f"must be <= {limits.MAX_WALLS}, got {out[k]}")
+      continue
+    x = config_lib.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
+                                  nonneg=k == "corner_prob"), source, f)
+    problem = (limits.channel_problem(x) if k == "channel_width" else
+               f"must be in [0, 1], got {x:g}" if k == "corner_prob" and x > 1 else
+               f"must be in (0, 135] deg, got {x:g}" if k == "corner_turn" and x > 135 else None)
+    if problem:
+      raise error(source, f, problem)
+    out[k] = x
+  return out
 
 
 def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``config.UserError``."""
   c = config_lib.check(data, SWEEP, source)
+  config_lib.check_memory(c["instances"], config_lib.PLANNED_BYTES, source, "instances",
+                          "instances")
   name = Path(source).stem if c["name"] is None else c["name"]
   fixed = config_lib.param_values(c["params"], source)
   grid = config_lib.param_grid(c["grid"], source, fixed)
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
-  check_planner(c["planner"], fixed, dict(grid), source)
+  check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
   world = c["world"]
+  check_starts(world["mazes"], world["lateral"], source, "world.lateral")
   for k in CONTACT_KEYS:
     for v in world[k] or ():
       try:
@@ -273,12 +324,12 @@ class TuneConfig:
 def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
   if not t["mazes"] and not t["n_generated"]:
     raise error(source, key, "no mazes: give mazes = [...] and/or n_generated > 0")
-  for k in t["generator"]:
-    if k not in GENERATOR_KEYS:
-      raise error(source, f"{key}.generator.{k}",
-                  f"unknown option (expected {', '.join(GENERATOR_KEYS)})")
-  gen = tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
-                     for k, v in t["generator"].items()))
+  config_lib.check_memory((len(t["mazes"]) + t["n_generated"]) * t["starts"],
+                          config_lib.PLANNED_BYTES, source, f"{key}.starts", "instances")
+  options = check_generator(t["generator"], source, f"{key}.generator")
+  gen = tuple(sorted(options.items()))
+  specs = list(t["mazes"]) + (["gen:0"] if t["n_generated"] else [])
+  check_starts(specs, t["lateral"], source, f"{key}.lateral", options)
   seed = default_seed if t["seed"] is None else t["seed"]
   return MazeSet(t["mazes"], t["n_generated"], seed, gen, t["starts"], t["lateral"],
                  t["heading"])
@@ -300,6 +351,8 @@ def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
   c = config_lib.check(data, TUNE, source)
   name = Path(source).stem if c["name"] is None else c["name"]
   base = _base(c["params"], source)
+  config_lib.check_read({"params": config_lib.param_values(c["params"], source),
+                         "tune": c["tune"]}, source, "paper", c["robot"], tuned=("tune",))
   if c["estimator"] == "grad" and base["reading"] != 0:
     raise error(source, "params.reading", "the relaxed planner of estimator \"grad\" "
                 "implements reading 0 only (use estimator \"es\")")

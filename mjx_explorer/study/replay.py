@@ -48,6 +48,7 @@ def load_replay(spec: str) -> Replay:
   if not man_path.is_file():
     raise UserError(f"--replay {spec}: {man_path}: no such file (the sweep's manifest)")
   man = results_lib.read_manifest(man_path)
+  results_lib.check_inputs(man_path, man)  # a maze edited since: the row's world is gone
   config = parse_sweep(man["config"], str(man_path))
   results, _ = results_lib.read_results(path)
   if index not in results.lines:

@@ -24,6 +24,7 @@ import numpy as np
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import UserError
 from mjx_explorer.loop import metrics as metrics_lib
+from mjx_explorer.study import integrity
 from mjx_explorer.study.configs import SweepConfig
 
 FORMAT = "mjx-explorer-sweep/2"  # 2: contact fields (walls at the instance friction)
@@ -209,11 +210,29 @@ def devices() -> dict:
 
 
 def manifest(config: SweepConfig, scene) -> dict:
-  """sweep.json. ``devices`` records where the folder was started (not checked on resume)."""
+  """sweep.json. ``devices`` records where the folder was started (not checked on resume);
+  ``inputs`` the content hash of every file the config names and the versions
+  (``integrity``), checked on resume and replay."""
   return {"format": FORMAT, "config_hash": config.hash, "config": config.to_dict(),
           "source": config.source, "n_chunks": config.n_chunks,
           "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter},
-          "columns": list(columns()), "devices": devices()}
+          "columns": list(columns()), "devices": devices(),
+          "inputs": integrity.inputs(config.to_dict())}
+
+
+def check_inputs(path: Path, old: Mapping) -> None:
+  """Refuses a manifest whose recorded inputs differ from today's files and versions (one
+  line naming what changed). A manifest from before input hashes is let through with a note:
+  its maze files cannot be checked."""
+  import sys
+  if "inputs" not in old:
+    print(f"note: {path} predates input hashes: maze files and versions are not checked",
+          file=sys.stderr)
+    return
+  problem = integrity.changed(old["inputs"], integrity.inputs(old.get("config", {})))
+  if problem:
+    raise UserError(f"{path}: {problem}; rows from before and after would mix: restore it "
+                    "or use another --out")
 
 
 def read_manifest(path: Path) -> dict:
@@ -242,6 +261,7 @@ def prepare_folder(out: Path, config: SweepConfig, scene) -> Results:
       was = str(old.get("config_hash"))[:12]
       raise UserError(f"{path}: config_hash: the folder holds a different sweep ({was} != "
                       f"{new['config_hash'][:12]} of {config.source}); use another --out")
+    check_inputs(path, old)
     if old.get("scene") != new["scene"]:
       raise UserError(f"{path}: scene: the mazes changed since the sweep started "
                       f"({old.get('scene')} != {new['scene']}); use another --out")

@@ -141,6 +141,41 @@ def scene_config(config: SweepConfig, planned):
     raise config_lib.UserError(f"{config.source}: world.mazes: {err}") from None
 
 
+MAX_START_CHECKS = 64
+"""Mazes whose extreme starts ``check_starts`` builds before a sweep writes anything."""
+
+
+def check_starts(config: SweepConfig, planned, scene) -> None:
+  """Builds, per maze (the first ``MAX_START_CHECKS``), the worlds of its two instances of
+  extreme ``lateral``: a start out of the Panda's reach fails here, before any file.
+
+  Raises:
+    config.UserError: as ``batches.make`` (``<source>: world: instance <i> ...``).
+  """
+  by_maze: dict[str, list] = {}
+  for p in planned:
+    by_maze.setdefault(p.instance.maze, []).append(p)
+  for group in list(by_maze.values())[:MAX_START_CHECKS]:
+    ends = {min(group, key=lambda p: p.instance.lateral).index: None,
+            max(group, key=lambda p: p.instance.lateral).index: None}
+    for i in ends:
+      batches_lib.make(scene, [planned[i]], 1, config.source)
+
+
+def _remove_fresh(out: Path, made: list[Path]) -> None:
+  """Removes what a sweep start wrote before its first row (the manifest, an empty
+  results.csv) and the folders it created, so a corrected config starts afresh."""
+  for name in ("sweep.json", "sweep.json.tmp", "results.csv"):
+    f = out / name
+    if f.exists():
+      f.unlink()
+  for folder in reversed(made):
+    try:
+      folder.rmdir()
+    except OSError:  # not empty: something else lives there
+      break
+
+
 @dataclasses.dataclass(frozen=True)
 class SweepResult:
   """What ``run`` did: the folder, the chunks it ran now, the compiled-program count."""
@@ -165,9 +200,31 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
     a ``SweepResult``; the summary (also printed unless quiet, and written) once complete.
   """
   out = Path(out or config.out)
+  config_lib.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
   planned = plan(config)
   scene = scene_config(config, planned)
   primary = sharding.is_primary()  # on several hosts only process 0 touches the files
+  fresh = primary and not (out / "sweep.json").exists()
+  if fresh:
+    check_starts(config, planned, scene)
+  made = [p for p in (*reversed(out.parents), out) if not p.exists()]
+  try:
+    return _run(config, out, planned, scene, primary, quiet, max_chunks, on_chunk)
+  except BaseException:
+    if fresh and not _has_rows(out):
+      _remove_fresh(out, made)
+    raise
+
+
+def _has_rows(out: Path) -> bool:
+  try:
+    return bool(results_lib.read_results(out / "results.csv")[0].lines)
+  except config_lib.UserError:
+    return True  # a file this start did not write: leave it
+
+
+def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: bool,
+         max_chunks: int | None, on_chunk: Callable[[int], None] | None) -> SweepResult:
   quiet = quiet or not primary
   columns = results_lib.columns()
   results = (results_lib.prepare_folder(out, config, scene) if primary

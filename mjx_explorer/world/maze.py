@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from mjx_explorer.world import limits
+
 MAZE_DIR = Path(__file__).resolve().parents[2] / "mazes"
 REACH = (0.30, 0.78)
 """Planar distance from the Panda's base axis that every wall endpoint must keep, m."""
@@ -226,7 +228,10 @@ def load(path: str | Path) -> Maze:
   except OSError as e:
     raise MazeError(f"{path}: file: cannot read ({e.strerror})") from None
   except tomllib.TOMLDecodeError as e:
-    raise MazeError(f"{path}: syntax: invalid TOML: {e}") from None
+    raise MazeError(f"{path}: syntax: invalid TOML: {e}".replace("\n", " ")) from None
+  except UnicodeDecodeError as e:
+    raise MazeError(f"{path}: file: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset "
+                    f"{e.start})") from None
   return parse(data, str(path))
 
 
@@ -387,6 +392,16 @@ def validate(maze: Maze) -> Geometry:
   channel must not cross or crowd itself (``_self_intersection``), and every wall endpoint must
   keep ``REACH[0] <= r <= REACH[1]`` m from the Panda's base axis.
   """
+  problem = limits.channel_problem(maze.channel_width)
+  _check(problem is None, maze.source, "channel_width", problem or "")
+  _check(maze.wall_thickness > 0 and maze.wall_height > 0, maze.source, "wall_thickness",
+         f"wall_thickness and wall_height must be > 0, got {maze.wall_thickness:g}, "
+         f"{maze.wall_height:g}")
+  n = limits.pieces([s.turn for s in maze.segments if s.kind == "arc"], maze.arc_step,
+                    sum(s.kind == "line" for s in maze.segments))
+  _check(n <= limits.MAX_PIECES, maze.source, "arc_step", f"{maze.arc_step:g} deg makes {n} "
+         f"centre-line pieces, more than {limits.MAX_PIECES} ({limits.MAX_WALLS} walls): "
+         "raise arc_step")
   geom = build(maze)
   d = np.diff(geom.centerline, axis=0)
   cos = np.sum(d[:-1] * d[1:], -1) / np.prod(np.linalg.norm([d[:-1], d[1:]], axis=-1), 0)

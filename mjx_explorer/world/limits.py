@@ -1,0 +1,57 @@
+"""Physical limits of user input: what a maze and a start must satisfy for the physics to mean
+anything (NumPy-free, no MuJoCo).
+
+The peg is the paper's (30 mm diameter, ``robot.PEG_RADIUS``; a test keeps the two equal). A
+channel narrower than the peg plus ``CLEARANCE`` jams it at the entry; a start whose peg lies
+more than ``START_TOLERANCE`` inside a wall is not a start in the maze (the contact solver
+ejects it, possibly out of the channel, and the run may count a success it never earned);
+chords finer than the wall budget make thousands of walls (memory and minutes to validate).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+PEG_DIAMETER = 0.030
+"""m: the paper's peg (Kato et al. 2022, Sec. IV: 30 mm); ``robot.PEG_RADIUS`` is half of it."""
+CLEARANCE = 0.002
+"""m: the smallest free width a channel must leave beside the peg (both sides together)."""
+START_TOLERANCE = 0.001
+"""m: how far the peg may start inside a wall (the +-8 mm starts of the studies touch the
+walls of a 45 mm channel by 0.5 mm)."""
+MAX_WALLS = 400
+"""Walls one maze may have (the shipped mazes need at most 40): the scene holds one geom slot
+per wall for every instance, so a tiny ``arc_step`` costs memory and compile time."""
+MAX_PIECES = (MAX_WALLS - 1) // 2
+"""Centre-line pieces (chords and lines) of one maze: each gives a wall on either side."""
+
+
+def channel_problem(channel_width: float) -> str | None:
+  """Why a channel of ``channel_width`` (m) cannot hold the peg, or None."""
+  least = PEG_DIAMETER + CLEARANCE
+  if not channel_width >= least:
+    return (f"must be >= {least:g} m (the {PEG_DIAMETER * 1e3:g} mm peg plus "
+            f"{CLEARANCE * 1e3:g} mm clearance), got {channel_width:g}")
+  return None
+
+
+def max_lateral(channel_width: float) -> float:
+  """Largest start offset |lateral| (m) across a channel of ``channel_width`` (m)."""
+  return channel_width / 2 - PEG_DIAMETER / 2 + START_TOLERANCE
+
+
+def start_problem(channel_width: float, lateral: Sequence[float]) -> str | None:
+  """Why start offsets in [lo, hi] (m) leave the channel of ``channel_width`` (m), or None."""
+  most = max_lateral(channel_width)
+  worst = max(abs(float(x)) for x in lateral)
+  if worst > most + 1e-12:
+    return (f"a start {worst:g} m off the centre line puts the peg outside the "
+            f"{channel_width * 1e3:g} mm channel (|lateral| <= {most:g} m: half the channel "
+            f"minus the peg radius plus {START_TOLERANCE * 1e3:g} mm)")
+  return None
+
+
+def pieces(turns: Sequence[float], arc_step: float, n_lines: int) -> int:
+  """Centre-line pieces of a maze: its lines plus ceil(|turn| / arc_step) chords per arc (deg)."""
+  return n_lines + sum(math.ceil(abs(t) / arc_step - 1e-9) for t in turns)

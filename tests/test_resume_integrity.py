@@ -1,0 +1,98 @@
+"""Resume integrity of a sweep folder (issue 15): the manifest's content hashes of every maze
+file and the package version; a resume with any of them changed is refused in one line naming
+what changed, and a sweep whose start fails writes nothing.
+
+No compute: ``max_chunks=0`` writes the manifest and runs no chunk, so these tests never
+compile a rollout.
+"""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mjx_explorer import cli
+from mjx_explorer.study import sweep
+from mjx_explorer.world import maze as maze_lib
+
+CONFIG = """\
+name = "integrity"
+seed = 1
+instances = 4
+chunk = 2
+robot = "{robot}"
+duration = 2.0
+out = "{out}"
+
+[world]
+mazes = ["{maze}", "l_corner"]
+lateral = [-0.004, 0.004]
+"""
+
+
+def _setup(tmp_path: Path, robot: str = "peg", maze_text: str | None = None):
+  maze = tmp_path / "my_maze.toml"
+  maze.write_text(maze_text or (maze_lib.MAZE_DIR / "l_corner.toml").read_text())
+  config = tmp_path / "sweep.toml"
+  config.write_text(CONFIG.format(robot=robot, out=tmp_path / "out", maze=maze))
+  return maze, config, tmp_path / "out"
+
+
+def _cli(config: Path, capsys, *extra: str) -> tuple[int, str]:
+  capsys.readouterr()
+  code = cli.main(["sweep", str(config), "--quiet", *extra])
+  return code, capsys.readouterr().err
+
+
+def test_manifest_records_the_hash_of_every_maze_file_and_the_version(tmp_path):
+  from mjx_explorer.study import integrity
+  maze, config, out = _setup(tmp_path)
+  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  man = json.loads((out / "sweep.json").read_text())
+  files = man["inputs"]["files"]
+  assert set(files) == {str(maze), "l_corner"}
+  assert files[str(maze)] == integrity.sha256_file(maze)
+  assert files["l_corner"] == integrity.sha256_file(maze_lib.MAZE_DIR / "l_corner.toml")
+  assert man["inputs"]["versions"]["mjx_explorer"] == integrity.versions()["mjx_explorer"]
+
+
+def test_resume_after_editing_a_maze_file_is_refused(tmp_path, capsys):
+  """The issue's case: the same wall count (so the scene slots agree), another maze."""
+  maze, config, out = _setup(tmp_path)
+  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  before = {p.name: p.read_bytes() for p in out.iterdir()}
+  maze.write_text(maze.read_text().replace("line = 0.20", "line = 0.21"))
+  code, err = _cli(config, capsys, "--out", str(out))
+  assert code == 2, err
+  assert err.count("\n") == 1 and "Traceback" not in err, err
+  assert str(maze) in err and "changed since the sweep started" in err, err
+  assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_resume_with_unchanged_inputs_is_accepted(tmp_path):
+  maze, config, out = _setup(tmp_path)
+  cfg = sweep.load_config(config)
+  sweep.run(cfg, out, max_chunks=0)
+  result = sweep.run(cfg, out, max_chunks=0)  # no refusal
+  assert result.ran_chunks == () and not result.complete
+
+
+def test_resume_with_another_package_version_is_refused(tmp_path, capsys, monkeypatch):
+  from mjx_explorer.study import integrity
+  maze, config, out = _setup(tmp_path)
+  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  real = integrity.versions()
+  monkeypatch.setattr(integrity, "versions", lambda: {**real, "mjx_explorer": "9.9.9"})
+  code, err = _cli(config, capsys, "--out", str(out))
+  assert code == 2 and err.count("\n") == 1, err
+  assert "mjx_explorer" in err and "9.9.9" in err, err
+
+
+def test_failed_start_writes_nothing(tmp_path, capsys):
+  """A start the Panda cannot reach (a floor far above the arm): refused before any file."""
+  text = (maze_lib.MAZE_DIR / "l_corner.toml").read_text() + "floor_z = 0.9\n"
+  maze, config, out = _setup(tmp_path, robot="panda", maze_text=text)
+  code, err = _cli(config, capsys)
+  assert code == 2, err
+  assert err.count("\n") == 1 and "Traceback" not in err and "reach" in err, err
+  assert not out.exists()
