@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
+from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import UserError, _read_text, read_toml
 from mjx_explorer.world import maze as maze_lib
@@ -74,6 +75,8 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, float]:
       out[name] = float(value)
     except ValueError:
       raise UserError(f"--set {name}: {value!r} is not a number") from None
+    if not math.isfinite(out[name]):
+      raise UserError(f"--set {name}: {value!r}: must be a finite number")
   return out
 
 
@@ -91,10 +94,7 @@ def load_params_file(path: str) -> dict[str, float]:
     data = data.get("params", data)
   if not isinstance(data, dict):
     raise UserError(f"{path}: params: expected a table")
-  bad = [k for k in data if k not in params_lib.FIELDS and k != "profile"]
-  if bad:
-    raise UserError(f"{path}: {bad[0]}: unknown parameter")
-  return data
+  return config_lib.param_values(data, path, "")  # numbers, a known profile (config.py)
 
 
 def profile_params(profile: str, overrides: dict) -> params_lib.Params:
@@ -105,23 +105,6 @@ def profile_params(profile: str, overrides: dict) -> params_lib.Params:
 
 
 # ----------------------------------------------------------------------------- run
-
-
-def _table(rows: list[tuple[str, dict]], paper: dict | None = None) -> str:
-  cols = [("outcome", "{}"), ("ct", "{:.1f}"), ("ed", "{:.3f}"), ("f_avg", "{:.1f}"),
-          ("f_avg_true", "{:.1f}"), ("f_peak", "{:.1f}"), ("dx_max", "{:.3f}"),
-          ("n_bounces", "{}"), ("t_bounce", "{:.1f}")]
-  heads = ["profile", "outcome", "CT (s)", "ED (m)", "F_avg (N)", "F_avg true", "F_peak (N)",
-           "dx_max (m)", "bounces", "t_bounce (s)"]
-  lines = [" | ".join(heads), " | ".join("---" for _ in heads)]
-  for name, m in rows:
-    cells = [name]
-    for key, fmt in cols:
-      v = m[key]
-      cells.append(v if isinstance(v, str) else ("-" if v is None or (isinstance(v, float)
-                                                  and math.isnan(v)) else fmt.format(v)))
-    lines.append(" | ".join(cells))
-  return "\n".join(lines)
 
 
 def _scalar_metrics(met: dict, i: int) -> dict:
@@ -147,16 +130,46 @@ def default_duration(length: float, v_explore: float) -> float:
   return max(30.0, math.ceil(3.0 * length / v_explore / 5.0) * 5.0)
 
 
+MAX_PLOTTED = 8
+"""Instances one trajectory figure shows; a larger run writes no plot and says why."""
+LANE_BYTES = 2 * 2**20
+"""Host memory of one simulated lane of ``run`` (MJX state, ring buffers, trace), an upper
+estimate, bytes: ``--batch`` times the profiles is checked against it before any work."""
+BATCH_LATERAL, BATCH_HEADING = 0.008, 6.0
+"""Start perturbations of ``--batch`` > 1: lateral offset +-8 mm, heading +-6 deg."""
+
+
+def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
+  """The flags of ``run`` that need no maze: durations finite and positive, seed and batch
+  in range, --maze a valid spec form, --out a folder (one line naming the flag)."""
+  if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+    raise UserError(f"--duration {args.duration:g}: must be a finite time > 0 s (leave it out "
+                    "for the default: 3 CT*, at least 30 s)")
+  if args.seed < 0:
+    raise UserError(f"--seed {args.seed}: must be >= 0")
+  if args.batch < 1:
+    raise UserError(f"--batch {args.batch}: must be >= 1")
+  config_lib.check_memory(args.batch * n_profiles, LANE_BYTES, "--batch", str(args.batch),
+                          "instances (--batch x profiles)")
+  if args.maze.startswith("gen:") and not args.maze[4:].isdigit():
+    raise UserError(f"--maze {args.maze}: expected gen:<seed>, a seed >= 0 (e.g. gen:7)")
+  if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
+    raise UserError(f"--noise {args.noise:g}: must be a finite std >= 0 N m")
+  config_lib.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
   """Runs one maze with one or all profiles; prints metrics, writes JSON and a plot."""
   from mjx_explorer.loop import rollout as rollout_lib
   from mjx_explorer.study import instances as instances_lib
   from mjx_explorer.study import runner as runner_lib
   from mjx_explorer.viz import paper as paper_plots
+  from mjx_explorer.viz import table as table_lib
 
   if getattr(args, "replay", None):
     return cmd_replay(args)
   profiles = list(params_lib.PROFILES) if args.profile == "all" else [args.profile]
+  check_run_flags(args, len(profiles))
   overrides = load_params_file(args.params) if args.params else {}
   base_profile = overrides.pop("profile", None)
   overrides.update(parse_overrides(args.set or []))
@@ -165,8 +178,6 @@ def cmd_run(args: argparse.Namespace) -> int:
   for p in profiles:
     if p not in params_lib.PROFILES:
       raise UserError(f"--profile {p}: unknown profile (choose high, low, self-tuning or all)")
-  if args.batch < 1:
-    raise UserError(f"--batch {args.batch}: must be >= 1")
   from mjx_explorer.world import contact as contact_lib
   contact = {"friction": args.friction, "solref_timeconst": args.solref_timeconst,
              "solref_dampratio": args.solref_dampratio}
@@ -179,8 +190,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     geometry = instances_lib.geometry(args.maze)
   except maze_lib.MazeError as err:
     raise UserError(str(err)) from None
-  if args.planner == "robust" and float(overrides.get("reading", 0.0)) != 0.0:
-    raise UserError("reading: a reading of the paper's planner; --planner robust has none")
+  for name, v in overrides.items():  # a field the planner or robot does not read: refused
+    problem = config_lib.unread(name, v, args.planner, args.robot)
+    if problem:
+      given = {pair.split("=", 1)[0].strip() for pair in args.set or ()}
+      flag = (f"--set {name}" if name in given else "--noise" if name == "noise_std"
+              else f"{args.params}: {name}")
+      raise UserError(f"{flag}: {problem}")
+  if args.batch > 1:
+    from mjx_explorer.world import limits
+    problem = limits.start_problem(geometry.channel_width, (-BATCH_LATERAL, BATCH_LATERAL))
+    if problem:
+      raise UserError(f"--batch {args.batch}: {args.maze}: {problem}")
   param_sets = []
   for p in profiles:
     values = dict(params_lib.PROFILES[p]) if not args.params or p != base_profile else {}
@@ -192,18 +213,21 @@ def cmd_run(args: argparse.Namespace) -> int:
   instances = []
   for _ in profiles:
     for b in range(args.batch):
-      lateral = 0.0 if args.batch == 1 else float(rng.uniform(-0.008, 0.008))
-      heading = 0.0 if args.batch == 1 else float(rng.uniform(-6.0, 6.0))
+      lateral = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_LATERAL, BATCH_LATERAL))
+      heading = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_HEADING, BATCH_HEADING))
       instances.append(instances_lib.Instance(args.maze, lateral, heading,
                                               seed=args.seed * 100003 + b, **contact))
   v = float(param_sets[0].v_explore)
-  duration = args.duration or default_duration(geometry.length, v)
+  duration = default_duration(geometry.length, v) if args.duration is None else args.duration
   scene_cfg = instances_lib.scene_for(instances, robot=args.robot)
-  traced = len(instances) <= 8 and not args.no_plot
+  traced = len(instances) <= MAX_PLOTTED and not args.no_plot
   cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,
                                   trace_every=20 if traced else 0, planner=args.planner)
   out = Path(args.out or f"runs/{Path(args.maze).stem}")
-  worlds = instances_lib.worlds(scene_cfg, instances)
+  try:
+    worlds = instances_lib.worlds(scene_cfg, instances)
+  except ValueError as err:  # a start the Panda cannot reach (IK), before any compile
+    raise UserError(f"--maze {args.maze}: {str(err).splitlines()[0]}") from None
   params = instances_lib.stack_params([p for p in param_sets for _ in range(args.batch)])
   runner = runner_lib.Runner(cfg)
   print(f"maze {args.maze}: optimal path {geometry.length:.3f} m "
@@ -223,14 +247,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     per = [_scalar_metrics(met, i) for i in idx]
     entry = {"params": params_lib.to_dict(param_sets[j]), "instances": per}
     if args.batch > 1:
-      entry["summary"] = summarize_rows(per)
-      rows.append((p, entry["summary"]))
+      entry["summary"] = summarize_rows(per, float(param_sets[j].f_abort))
+      rows.append((p, entry["summary"], None))
     else:
-      rows.append((p, per[0]))
+      rows.append((p, per[0], float(param_sets[j].f_abort)))
     result["profiles"][p] = entry
-  print(_table(rows))
-  (out / "metrics.json").write_text(json.dumps(result, indent=1))
+  print(table_lib.run_table(rows))
+  (out / "metrics.json").write_text(json.dumps(table_lib.strict(result), indent=1,
+                                               allow_nan=False) + "\n")
   written = [out / "metrics.json"]
+  if trace is None:
+    why = ("--no-plot" if args.no_plot else f"{len(instances)} instances, more than the "
+           f"{MAX_PLOTTED} one figure shows (use --batch {MAX_PLOTTED // len(profiles)} or "
+           "fewer, or --replay one of a sweep)")
+    print(f"no plot: {why}", file=sys.stderr)
   if trace is not None:
     titles = [p if args.batch == 1 else f"{p} #{b}" for p in profiles for b in range(args.batch)]
     gains = [(float(param_sets[j].k_max), float(param_sets[j].k_min))
@@ -291,13 +321,18 @@ def cmd_replay(args: argparse.Namespace) -> int:
   return 0
 
 
-def summarize_rows(rows: list[dict]) -> dict:
+def summarize_rows(rows: list[dict], f_abort: float | None = None) -> dict:
   """Statistics over instances: success rate (Wilson 95 %) and means of the metrics."""
   from mjx_explorer.study import stats
+  from mjx_explorer.viz import table as table_lib
   n = len(rows)
   k = sum(r["outcome"] == "success" for r in rows)
   lo, hi = stats.wilson(k, n)
-  out = {"outcome": f"{k}/{n} ok [{lo:.2f}, {hi:.2f}]"}
+  e = sum(r["outcome"] == "error" for r in rows)
+  t = sum(r["outcome"] == "timeout" for r in rows)
+  out = {"outcome": f"{k}/{n} success [95 % CI {lo:.2f}, {hi:.2f}]"
+         + (f", {e} {table_lib.outcome_label('error', f_abort)}" if e else "")
+         + (f", {t} timeout" if t else "")}
   for key in ("ct", "ed", "f_avg", "f_avg_true", "f_peak", "dx_max", "n_bounces", "t_bounce"):
     vals = np.array([r[key] for r in rows], float)
     vals = vals[np.isfinite(vals)]
@@ -311,11 +346,44 @@ def summarize_rows(rows: list[dict]) -> dict:
 # ----------------------------------------------------------------------------- main
 
 
+class _Parser(argparse.ArgumentParser):
+  """argparse with one-line errors (``<prog>: error: <problem> (see --help)``, exit 2) and
+  an epilog computed when help is shown (the config fields: no jax for other commands)."""
+
+  def __init__(self, *args, lazy_epilog=None, **kwargs):
+    super().__init__(*args, **kwargs)
+    self.lazy_epilog = lazy_epilog
+
+  def error(self, message: str):
+    self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+  def format_help(self) -> str:
+    if self.lazy_epilog is not None and self.epilog is None:
+      self.epilog = self.lazy_epilog()
+    return super().format_help()
+
+
+def _config_epilog(command: str) -> str:
+  """The fields of a sweep or tune config with their defaults, and the examples to start from."""
+  from mjx_explorer import config as config_lib
+  from mjx_explorer.study import configs
+  schema = {"sweep": configs.SWEEP, "tune": configs.TUNE}[command]
+  examples = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "examples").glob(
+      "*.toml") if ("tune" in p.name) == (command == "tune"))
+  params = ", ".join(params_lib.FIELDS)
+  return ("Start from a file in examples/ (" + ", ".join(examples) + "; each says what it "
+          "runs and how long). Fields of the config (TOML), with their defaults:\n  "
+          + "\n  ".join(config_lib.describe(schema))
+          + f"\nParams fields of [params], [grid], [random]"
+          + (", [tune]" if command == "tune" else "") + f": {params} (and profile = "
+          + " | ".join(params_lib.PROFILES) + ").")
+
+
 def build_parser() -> argparse.ArgumentParser:
-  ap = argparse.ArgumentParser(
+  ap = _Parser(
       prog="mjx-explorer",
       description="Haptic maze exploration with a self-tuning impedance planner (Kato et al. 2022).")
-  sub = ap.add_subparsers(dest="command", required=True)
+  sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
   p = sub.add_parser("mazes", help="list the shipped mazes")
   p.set_defaults(func=cmd_mazes)
@@ -331,9 +399,12 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--planner", default="paper", choices=["paper", "robust"],
                  help="the paper's literal planner (default) or the robust variant "
                       "(docs/ROBUSTNESS.md)")
-  p.add_argument("--duration", type=float, default=None, help="time limit, s")
+  p.add_argument("--duration", type=float, default=None,
+                 help="time limit, s (default: 3 x the optimal completion time CT* = path "
+                      "length / v_explore, rounded up to 5 s, at least 30 s: 80 s on maze1)")
   p.add_argument("--batch", type=int, default=1, help="randomised instances per profile")
-  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--seed", type=int, default=0,
+                 help="seed (>= 0) of the --batch starts and sensor noise (default 0)")
   p.add_argument("--noise", type=float, default=None, help="joint torque noise std, N m")
   p.add_argument("--friction", type=float, default=None,
                  help="sliding friction of every contact pair (default 0.4, PLA on PLA)")
@@ -342,7 +413,10 @@ def build_parser() -> argparse.ArgumentParser:
   p.add_argument("--solref-dampratio", type=float, default=None,
                  help="contact solref damping ratio (default 1)")
   p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")
-  p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter")
+  p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                 help="override a parameter (repeatable); NAME is one of "
+                      + ", ".join(params_lib.FIELDS) + " (units and meaning: docs, "
+                      "mjx_explorer/params.py)")
   p.add_argument("--out", help="output folder (default runs/<maze>)")
   p.add_argument("--no-plot", action="store_true")
   p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -352,7 +426,9 @@ def build_parser() -> argparse.ArgumentParser:
   p.set_defaults(func=cmd_run)
 
   for name, module in (("sweep", "sweep"), ("tune", "tune")):
-    p = sub.add_parser(name, help=f"{name} from a TOML config")
+    p = sub.add_parser(name, help=f"{name} from a TOML config (examples/)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       lazy_epilog=lambda name=name: _config_epilog(name))
     p.add_argument("config")
     p.add_argument("--out", help="output folder (default from the config)")
     p.add_argument("--quiet", action="store_true")

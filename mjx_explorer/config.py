@@ -81,7 +81,8 @@ class Field:
     what: what a ``"str"`` must be, for the message ("a string", "a folder path").
     nonempty: a ``"str"`` or ``"mazes"`` must not be empty. any_gen: ``"mazes"`` accepts
       ``gen:*`` (one generated maze per instance).
-    unit: shown in the docs (``describe``).
+    unit: shown in the docs (``describe``). absent: what an absent key means, for the docs
+      where the default is None ("the file's stem").
   """
 
   kind: str
@@ -95,6 +96,7 @@ class Field:
   nonempty: bool = False
   any_gen: bool = False
   unit: str = ""
+  absent: str = ""
 
 
 Schema = Mapping[str, Field]
@@ -382,3 +384,35 @@ def check_memory(n: int, bytes_each: int, source: str, field: str, what: str) ->
     raise error(source, field, f"{n} {what} need about {need / 2**30:.3g} GiB "
                 f"({bytes_each} B each) before any compute, more than half the "
                 f"{have / 2**30:.3g} GiB available; split the study")
+
+
+# ------------------------------------------------------------------ documentation
+
+
+def describe(schema: Schema, prefix: str = "") -> list[str]:
+  """One line per key of ``schema``: ``key: kind (default ...; unit)``, nested tables
+  flattened (``world.mazes``): what ``--help`` of ``sweep`` and ``tune`` lists."""
+  lines = []
+  for key, f in schema.items():
+    name = prefix + key
+    if f.kind == "table" and f.keys is not None:
+      lines += describe(f.keys, name + ".")
+      continue
+    what = {"int": "integer" + (f" >= {f.lo}" if f.lo is not None else ""),
+            "num": "number" + (" > 0" if f.positive else " >= 0" if f.nonneg else ""),
+            "str": f.what, "choice": " | ".join(map(str, f.choices)),
+            "range": "[lo, hi]", "mazes": "list of maze specs (name, path, gen:<seed>"
+            + (", gen:*" if f.any_gen else "") + ")",
+            "table": "table of Params fields" if f.what == "a string" else f.what
+            }.get(f.kind, f.kind)
+    default = ("required" if f.default is REQUIRED else
+               f"default: {f.absent or 'none'}" if f.default in (None, {}) else
+               f"default {_show(f.default)}")
+    lines.append(f"{name}: {what} ({default}{'; ' + f.unit if f.unit else ''})")
+  return lines
+
+
+def _show(v: Any) -> str:
+  if isinstance(v, tuple):
+    return "[" + ", ".join(_show(x) for x in v) + "]"
+  return f'"{v}"' if isinstance(v, str) else f"{v:g}" if isinstance(v, float) else str(v)

@@ -36,35 +36,43 @@ GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
 """Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
 
 _RANGE0 = Field("range", (0.0, 0.0))
+_LATERAL = Field("range", (0.0, 0.0), unit="m, start offset across the channel")
+_HEADING = Field("range", (0.0, 0.0), unit="deg, start heading offset")
 _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
-          "lateral": _RANGE0, "heading": _RANGE0,
-          **{k: Field("range", None, positive=True) for k in CONTACT_KEYS}}
+          "lateral": _LATERAL, "heading": _HEADING,
+          **{k: Field("range", None, positive=True, absent="the nominal contact")
+             for k in CONTACT_KEYS}}
 
 SWEEP: config_lib.Schema = {
-    "name": Field("str", None), "seed": Field("int", 0, lo=0),
-    "instances": Field("int", REQUIRED, lo=1), "chunk": Field("int", None, lo=1),
+    "name": Field("str", None, absent="the file's stem"), "seed": Field("int", 0, lo=0),
+    "instances": Field("int", REQUIRED, lo=1),
+    "chunk": Field("int", None, lo=1, absent="instances (one batch)"),
     "robot": Field("choice", "panda", choices=ROBOTS),
     "duration": Field("num", 60.0, positive=True, unit="s"),
     "planner": Field("choice", "paper", choices=PLANNERS),
-    "out": Field("str", None, what="a folder path", nonempty=True),
+    "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     "params": Field("table", {}), "grid": Field("table", {}), "random": Field("table", {}),
     "world": Field("table", keys=_WORLD)}
 """The keys of a sweep config (examples/sweep_small.toml)."""
 
 _SET = {"mazes": Field("mazes", ()), "n_generated": Field("int", 0, lo=0),
-        "seed": Field("int", None, lo=0), "generator": Field("table", {}),
-        "starts": Field("int", 1, lo=1), "lateral": _RANGE0, "heading": _RANGE0}
+        "seed": Field("int", None, lo=0, absent="the config's seed + 1 (train), + 2 (heldout)"),
+        "generator": Field("table", {}, what="table of catalog.generate options ("
+                           + ", ".join(GENERATOR_KEYS) + ")"),
+        "starts": Field("int", 1, lo=1), "lateral": _LATERAL, "heading": _HEADING}
 
 TUNE: config_lib.Schema = {
-    "name": Field("str", None, nonempty=True), "robot": Field("choice", "peg", choices=ROBOTS),
+    "name": Field("str", None, nonempty=True, absent="the file's stem"),
+    "robot": Field("choice", "peg", choices=ROBOTS),
     "duration": Field("num", 4.0, positive=True, unit="s"), "seed": Field("int", 0, lo=0),
-    "out": Field("str", None, what="a folder path", nonempty=True),
+    "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     "estimator": Field("choice", "grad", choices=ESTIMATORS),
     "iterations": Field("int", 10, lo=1),
     "objective": Field("table", keys={"w_ct": Field("num", 10.0, nonneg=True),
                                       "w_ed": Field("num", 0.0, nonneg=True),
                                       "penalty": Field("num", 20.0, nonneg=True)}),
-    "params": Field("table", {}), "tune": Field("table", {}),
+    "params": Field("table", {}),
+    "tune": Field("table", {}, what="table of Params fields = bounds [lo, hi]"),
     "optimizer": Field("table", keys={"name": Field("choice", "adam", choices=OPTIMIZERS),
                                       "lr": Field("num", 0.05, positive=True)}),
     "grad": Field("table", keys={"temperature": Field("num", differentiable.TEMPERATURE, positive=True),

@@ -419,6 +419,7 @@ def report(config: TuneConfig, result: TuneResult) -> str:
 def main(args: argparse.Namespace) -> int:
   """``mjx-explorer tune CONFIG.toml [--out DIR] [--quiet]``."""
   config = load_config(args.config)
+  config_lib.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
   tuner = Tuner(config)  # builds every maze and world: input errors surface before compute
   run(config, args.out, quiet=args.quiet, tuner=tuner)
   return 0
