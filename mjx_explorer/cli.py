@@ -314,7 +314,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
   written = [out / "metrics.json"]
   if trace is not None:
     written += paper_plots.write_trajectory_plot(
-        out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
+        out / "trajectory.png", inst.geometry(), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
         np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)

@@ -46,6 +46,13 @@ class Params:
       default 0.05 is an assumption of the order of the Franka torque sensors (REPRODUCTION.md).
     filter_hz: cut-off of the first-order low-pass on the force estimate, Hz.
     pinv_damping: damping lambda of pinv(J^T) = (J J^T + lambda^2 I)^-1 J, -.
+    bias_x, bias_y: constant bias added to the force estimate (world frame), N: the Franka's
+      model-based estimate is off by a few N (docs/CALIBRATION.md); 0 = none. No z part: the
+      planner reads the planar estimate only, so a z bias would be a dead field.
+    latency: delay of the force estimate the planner sees, control steps (0 = the
+      one-period delay the loop always has; at most ``MAX_LATENCY``; rounded).
+    joint_friction: scale of the joint friction the torque command fights (0 = none, 1 = the
+      Gaz et al. 2019 model on the Panda; the peg's equivalent in ``world/robot.py``).
     variant: planner variant where the rollout is built with ``planner="switch"``:
       0 = the paper's literal planner, 1 = the robust variant (a traced switch, so both
       run in one compiled sweep). Not a tunable quantity.
@@ -58,6 +65,12 @@ class Params:
       "every step": Algorithm 2's Initialization is re-evaluated every control step of
       Bouncing (r_trend and F_ext of that step). A traced choice, so one compiled sweep
       compares the readings. Not a tunable quantity; the relaxed planner implements 0 only.
+    tank: 1 = the energy tank limits the self-tuning unit's stiffness changes to what it can
+      pay (``control.energy``; beyond the paper), 0 = the paper's unit (the tank is only
+      observed). A traced switch. Not a tunable quantity.
+    tank_init: the tank's energy at t = 0, J. tank_min: the level it never goes below, J.
+    tank_max: the cap of its refill, J (tank_min <= tank_init <= tank_max).
+    tank_share: the share of the damping dissipation that refills the tank, in [0, 1].
   """
 
   k_max: Any = 1000.0
@@ -77,8 +90,17 @@ class Params:
   noise_std: Any = 0.05
   filter_hz: Any = 50.0
   pinv_damping: Any = 0.01
+  bias_x: Any = 0.0
+  bias_y: Any = 0.0
+  latency: Any = 0.0
+  joint_friction: Any = 0.0
   variant: Any = 0.0
   reading: Any = 0.0
+  tank: Any = 0.0
+  tank_init: Any = 0.05
+  tank_min: Any = 0.01
+  tank_max: Any = 0.1
+  tank_share: Any = 0.5
 
 
 FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
@@ -138,6 +160,7 @@ class Rule:
 
   Attributes:
     lo: lower limit (None: none); ``lo_open``: ``> lo`` rather than ``>= lo``.
+    hi: upper limit, inclusive (None: none).
     steps: a history length in control steps, in [1, MAX_HISTORY] (checked after the rest).
     choices: the discrete values of a choice field, with their ``labels``; never tuned.
     unit: for messages and docs.
@@ -145,6 +168,7 @@ class Rule:
 
   lo: float | None = None
   lo_open: bool = False
+  hi: float | None = None
   steps: bool = False
   choices: tuple[float, ...] = ()
   labels: str = ""
@@ -154,6 +178,9 @@ class Rule:
   def tunable(self) -> bool:
     return not self.choices
 
+
+MAX_LATENCY = 32
+"""Longest force-estimate delay, control steps (the delay buffer holds MAX_LATENCY + 1)."""
 
 _POS, _NONNEG = Rule(0.0, True), Rule(0.0)
 RULES: dict[str, Rule] = {
@@ -165,8 +192,13 @@ RULES: dict[str, Rule] = {
     "m": Rule(0.0, True, steps=True, unit="control steps"),
     "v_explore": Rule(0.0, True, unit="m/s"), "v_bounce": Rule(0.0, True, unit="m/s"),
     "noise_std": _NONNEG, "filter_hz": Rule(0.0, True, unit="Hz"), "pinv_damping": _NONNEG,
+    "bias_x": Rule(unit="N"), "bias_y": Rule(unit="N"),
+    "latency": Rule(0.0, hi=MAX_LATENCY, unit="control steps"), "joint_friction": _NONNEG,
     "variant": Rule(choices=(0.0, 1.0), labels="0 (paper) or 1 (robust)"),
     "reading": Rule(choices=(0.0, 1.0, 2.0), labels="0 (once), 1 (re-entry) or 2 (every step)"),
+    "tank": Rule(choices=(0.0, 1.0), labels="0 (off: the paper) or 1 (on)"),
+    "tank_init": Rule(0.0, unit="J"), "tank_min": Rule(0.0, unit="J"),
+    "tank_max": Rule(0.0, unit="J"), "tank_share": Rule(0.0, hi=1.0),
 }
 """The rule of every field, in ``FIELDS`` order."""
 
@@ -174,7 +206,8 @@ F_GAP = 0.01
 """Smallest gap the tuner's projection keeps in the strict orderings f_low < f_high < f_abort, N."""
 
 ORDER: tuple[tuple[str, str, float], ...] = (
-    ("k_min", "k_max", 0.0), ("f_low", "f_high", F_GAP), ("f_high", "f_abort", F_GAP))
+    ("k_min", "k_max", 0.0), ("f_low", "f_high", F_GAP), ("f_high", "f_abort", F_GAP),
+    ("tank_min", "tank_init", 0.0), ("tank_init", "tank_max", 0.0))
 """Orderings (lower, upper, gap): lower <= upper (gap 0) or lower < upper (the projection keeps
 ``gap``)."""
 
@@ -186,7 +219,7 @@ def validate(params: Params) -> None:
   """Checks ``RULES`` and ``ORDER`` on concrete (possibly batched) values.
 
   Order: all finite, then the open lower limits (> 0), the choices, the closed lower limits
-  (>= 0), the orderings and the step ranges, each in ``FIELDS`` order.
+  (>= 0), the upper limits, the orderings and the step ranges, each in ``FIELDS`` order.
 
   Raises:
     ParamsError: naming the first offending field, e.g. ``k_min: 1200 > k_max 1000``.
@@ -204,6 +237,9 @@ def validate(params: Params) -> None:
   for name, r in RULES.items():
     if r.lo is not None and not r.lo_open and np.any(bad := v[name] < r.lo):
       raise ParamsError(f"{name}: must be >= {r.lo:g}, got {_first(v[name], bad)}")
+  for name, r in RULES.items():
+    if r.hi is not None and np.any(bad := v[name] > r.hi):
+      raise ParamsError(f"{name}: must be <= {r.hi:g}, got {_first(v[name], bad)}")
   for lo, hi, gap in ORDER:
     _ordered(v, lo, hi, strict=gap > 0)
   for name, r in RULES.items():
@@ -225,6 +261,8 @@ def check_bounds(name: str, lo: float, hi: float) -> str | None:
       return f"bounds must lie in [1, {MAX_HISTORY}] control steps"
   elif r.lo is not None and (lo <= r.lo if r.lo_open else lo < r.lo):
     return f"lower bound must be {'>' if r.lo_open else '>='} {r.lo:g}, got {lo:g}"
+  if r.hi is not None and hi > r.hi:
+    return f"upper bound must be <= {r.hi:g}, got {hi:g}"
   return None
 
 

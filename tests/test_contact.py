@@ -1,4 +1,4 @@
-"""Contact parameters in force: friction, solref; MJX against MuJoCo C.
+"""Contact parameters in force: friction, solref, solimp; MJX against MuJoCo C.
 
 The friction oracle: the floating peg pressed into a wall with a known normal force and
 dragged along it. While it slides, the tangential constraint force is mu times the normal
@@ -123,14 +123,14 @@ def test_contact_in_force_reads_the_instance_values_from_mujoco_c(contact):
 
 
 CONTACT_FIELDS = {"friction": (0.2, 0.8), "solref_timeconst": (0.005, 0.05),
-                  "solref_dampratio": (0.3, 1.5)}
+                  "solref_dampratio": (0.3, 1.5), "solimp_dmin": (0.5, 0.95),
+                  "solimp_width": (0.0005, 0.01)}
 
 
 def test_every_contact_field_of_make_world_is_covered_here():
   """A new per-instance contact field must join CONTACT_FIELDS (and so the test below)."""
-  sig = inspect.signature(scene.make_world).parameters
-  assert set(CONTACT_FIELDS) == set(inspect.signature(scene.contact_fields).parameters) - {"config"}
-  assert set(CONTACT_FIELDS) <= set(sig)
+  assert set(CONTACT_FIELDS) == set(contact_lib.KEYS)
+  assert set(CONTACT_FIELDS) == set(contact_lib.values())
 
 
 @pytest.mark.parametrize("field", sorted(CONTACT_FIELDS))
@@ -146,6 +146,7 @@ def test_every_contact_field_changes_the_simulation(field):
     ({"friction": 0.0}, "friction"), ({"friction": float("nan")}, "friction"),
     ({"solref_timeconst": 0.001}, "solref_timeconst"),  # MuJoCo would raise it to 2 ms
     ({"solref_dampratio": -1.0}, "solref_dampratio"),
+    ({"solimp_dmin": 1.0}, "solimp_dmin"), ({"solimp_width": 0.0}, "solimp_width"),
 ])
 def test_values_mujoco_would_not_honour_are_refused(contact, field):
   with pytest.raises(ValueError, match=f"^{field}:"):

@@ -63,3 +63,16 @@ def limit_torque(spec: robot_lib.RobotSpec, tau: jax.Array, tau_prev: jax.Array,
     step = spec.tau_rate_max * dt
     tau = tau_prev + jnp.clip(tau - tau_prev, -step, step)
   return jnp.clip(tau, -tau_max, tau_max)
+
+
+def joint_friction(spec: robot_lib.RobotSpec, qd: jax.Array, scale) -> jax.Array:
+  """Friction torque opposing the joints' motion (n,), N m (N on the peg), to apply.
+
+  -scale tau_f(qd), tau_f = p1 / (1 + exp(-p2 (qd + p3))) - p1 / (1 + exp(-p2 p3)): the
+  model of Gaz et al. 2019 (docs/FACTS.md; ``RobotSpec.friction``), zero at rest. The
+  Franka's link-side torque sensors do not see it, so it acts on the motion only (the
+  force estimate reads ``qfrc_constraint``).
+  """
+  p1, p2, p3 = (jnp.asarray(p) for p in spec.friction)
+  tau_f = p1 * jax.nn.sigmoid(p2 * (qd + p3)) - p1 * jax.nn.sigmoid(p2 * p3)
+  return -scale * tau_f

@@ -35,15 +35,36 @@ def low_pass_alpha(filter_hz, dt: float):
 
 def sense(key: jax.Array, f_filt: jax.Array, tcp: kinematics.TcpState, tau: jax.Array,
           params: params_lib.Params, dt: float) -> jax.Array:
-  """One sample of the filtered force estimate (3,), N: noise on tau, pinv(J^T), low-pass.
+  """One sample of the filtered force estimate (3,), N: noise on tau, pinv(J^T), bias, low-pass.
 
   pinv(J^T) tau = (J J^T + lambda^2 I)^-1 J tau with the step's shared ``tcp.gram``
   (lambda = ``Params.pinv_damping``).
   """
   noisy = tau + params.noise_std * jax.random.normal(key, tau.shape)
-  f = jnp.linalg.solve(tcp.gram, tcp.jac @ noisy)[:3]
+  f = jnp.linalg.solve(tcp.gram, tcp.jac @ noisy)[:3] + bias(params)
   alpha = low_pass_alpha(params.filter_hz, dt)
   return f_filt + alpha * (f - f_filt)
+
+
+def bias(params: params_lib.Params) -> jax.Array:
+  """The estimate's constant bias (3,), world frame, N (``Params.bias_x/y``; none along z)."""
+  return jnp.stack([params.bias_x, params.bias_y, jnp.zeros_like(params.bias_x)])
+
+
+def init_delay() -> jax.Array:
+  """An empty delay line of force estimates (MAX_LATENCY + 1, 3), N."""
+  return jnp.zeros((params_lib.MAX_LATENCY + 1, 3))
+
+
+def delay(line: jax.Array, f: jax.Array, latency) -> tuple[jax.Array, jax.Array]:
+  """Pushes this step's estimate ``f`` and returns (line, the estimate ``latency`` steps old).
+
+  ``latency`` (control steps, ``Params.latency``) is rounded and clipped to the line; 0 gives
+  ``f`` itself. Before the line is full the older entries are zero (no force at t < 0).
+  """
+  line = jnp.concatenate([f[None], line[:-1]])
+  lag = jnp.clip(jnp.round(latency).astype(jnp.int32), 0, line.shape[0] - 1)
+  return line, line[lag]
 
 
 def true_contact_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:

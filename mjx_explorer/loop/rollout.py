@@ -25,6 +25,7 @@ from mujoco import mjx
 from mjx_explorer import params as params_lib
 from mjx_explorer import struct
 from mjx_explorer.control import controller
+from mjx_explorer.control import energy as energy_lib
 from mjx_explorer.control import impedance
 from mjx_explorer.control import sensing
 from mjx_explorer.loop import metrics as metrics_lib
@@ -80,6 +81,8 @@ class State:
   key: jax.Array
   acc: metrics_lib.Accumulator
   window: window_lib.Slots | None = None  # the wall window's slots (SceneConfig.window)
+  f_delay: jax.Array | None = None  # (MAX_LATENCY + 1, 3) delay line of estimates, N
+  energy: energy_lib.EnergyState | None = None  # last K and the energy tank (control.energy)
 
 
 @struct.dataclass
@@ -105,7 +108,8 @@ def init_state(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
   return State(
       d=d, planner=select.init_for(cfg.planner, x0[:2], world.heading, cfg.temperature),
       basis=impedance.initial_basis(world.heading), f_filt=jnp.zeros(3), key=key,
-      acc=metrics_lib.init(x0), window=window_lib.slots_of(world) if cfg.scene.window else None)
+      acc=metrics_lib.init(x0), window=window_lib.slots_of(world) if cfg.scene.window else None,
+      f_delay=sensing.init_delay(), energy=energy_lib.init())
 
 
 def _past_exit(world: scene_lib.World, x: jax.Array) -> jax.Array:
@@ -142,16 +146,18 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
   with jax.named_scope("sense"):  # the force estimate from joint torques only; the true force
     key, k_noise = jax.random.split(state.key)
     f_filt = stage.sense(k_noise, state.f_filt, tcp, sensing.tau_ext(d, n), params, dt)
+    # What the planner (and the log) sees: the estimate Params.latency steps old.
+    f_delay, f_seen = sensing.delay(state.f_delay, f_filt, params.latency)
     f_true = stage.true_force(m_i, d, ids.peg_geom)
 
   with jax.named_scope("observe"):  # outcome of the pose reached so far
     success = _past_exit(world, x[:2])
     error = state.planner.mode == planner_lib.ERROR
-    acc = stage.metrics(state.acc, x[:2], state.planner.x_des, f_filt[:2], f_true[:2],
+    acc = stage.metrics(state.acc, x[:2], state.planner.x_des, f_seen[:2], f_true[:2],
                         state.planner.mode, success, error, state.acc.steps >= cfg.n_steps)
 
   with jax.named_scope("plan"):  # Algorithms 1-2 and the FSM on the planar problem
-    planned = stage.plan(cfg.planner, state.planner, x[:2], f_filt[:2], params, dt, slot)
+    planned = stage.plan(cfg.planner, state.planner, x[:2], f_seen[:2], params, dt, slot)
     # A finished instance holds its desired pose. Only x_d, the mode and the bounce count are
     # frozen: selecting the whole state would copy the position ring buffer every step.
     plan = planned.replace(x_des=jnp.where(acc.done, state.planner.x_des, planned.x_des),
@@ -164,6 +170,11 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
     basis = impedance.motion_basis(motion, state.basis)
     k_c, d_c = stage.stiffness(basis, params.k_max, params.k_min, params.zeta)
     x_des = jnp.concatenate([plan.x_des, world.x0[2:]])
+    # The energy ledger, and the tank's limit on the change of K (Params.tank; K_new if 0).
+    k_c, energy, ledger = energy_lib.step(
+        state.energy, params, k_c, d_c, x_des - x, motion / dt - tcp.v, motion, f_true, tcp.v,
+        dt, state.planner.count == 0)
+    acc = metrics_lib.update_energy(acc, ledger)
     f_c = impedance.cartesian_force(k_c, d_c, x_des, x, motion / dt, tcp.v)
 
   with jax.named_scope("torque"):  # Eq. 1-2 within the torque and torque-rate limits
@@ -173,13 +184,15 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
     tau = controller.joint_torque(spec, tcp, f_c, moment, posture, d.qfrc_bias[:n])
     tau = controller.limit_torque(spec, tau, d.ctrl[:n], dt)
 
-  with jax.named_scope("physics"):
-    d = stage.physics(m_i, d.replace(ctrl=d.ctrl.at[:n].set(tau)))
+  with jax.named_scope("physics"):  # joint friction (Params.joint_friction) opposes the motion
+    friction = controller.joint_friction(spec, d.qvel[:n], params.joint_friction)
+    d = stage.physics(m_i, d.replace(ctrl=d.ctrl.at[:n].set(tau),
+                                     qfrc_applied=d.qfrc_applied.at[:n].set(friction)))
 
-  row = TraceRow(t=d.time, x=x, x_des=plan.x_des, f_est=f_filt[:2], f_true=f_true[:2],
+  row = TraceRow(t=d.time, x=x, x_des=plan.x_des, f_est=f_seen[:2], f_true=f_true[:2],
                  mode=plan.mode, u1=basis[:, 0])
   return State(d=d, planner=plan, basis=basis, f_filt=f_filt, key=key, acc=acc,
-               window=state.window), row
+               window=state.window, f_delay=f_delay, energy=energy), row
 
 
 def params_axes(params: params_lib.Params) -> Any:

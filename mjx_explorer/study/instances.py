@@ -19,10 +19,15 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.world import catalog
+from mjx_explorer.world import contact as contact_lib
 from mjx_explorer.world import scene as scene_lib
 
 Generator = tuple[tuple[str, Any], ...]
 """Sorted keyword options of ``maze.generate`` for the ``gen:<seed>`` specs."""
+
+WORLD_KEYS = contact_lib.KEYS + ("channel_width", "arc_scale")
+"""Every per-instance world field of an ``Instance`` beyond maze, start and seed (sweep
+``[world]`` ranges and grid keys, scene presets)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,12 +41,19 @@ class Instance:
   seed: int = 0             # sensor-noise PRNG seed
   solref_timeconst: float | None = None  # s, contact time constant (None: scene's nominal)
   solref_dampratio: float | None = None  # contact damping ratio (None: scene's nominal)
+  solimp_dmin: float | None = None       # contact solimp dmin (None: contact.SOLIMP)
+  solimp_width: float | None = None      # m, contact solimp width (None: contact.SOLIMP)
+  channel_width: float | None = None     # m, maze family: free channel width (None: the maze's)
+  arc_scale: float | None = None         # maze family: arc radii scale, length kept (None: 1)
 
   @property
   def contact(self) -> dict[str, float | None]:
-    """The contact keywords of ``scene.make_world``."""
-    return {"friction": self.friction, "solref_timeconst": self.solref_timeconst,
-            "solref_dampratio": self.solref_dampratio}
+    """The contact keywords of ``scene.make_world`` (``contact.KEYS``)."""
+    return {k: getattr(self, k) for k in contact_lib.KEYS}
+
+  def geometry(self, generator: Generator = ()):
+    """The geometry of this instance's maze (its family member: ``catalog.family``)."""
+    return catalog.geometry(self.maze, generator, self.channel_width, self.arc_scale)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,8 +114,7 @@ def worlds(config: scene_lib.SceneConfig, instances: Sequence[Instance],
            generator: Generator = ()) -> scene_lib.World:
   """Stacked worlds of a batch of instances."""
   return scene_lib.stack([
-      scene_lib.make_world(config, geometry(i.maze, generator), i.lateral, i.heading,
-                           **i.contact)
+      scene_lib.make_world(config, i.geometry(generator), i.lateral, i.heading, **i.contact)
       for i in instances])
 
 
@@ -112,7 +123,7 @@ def world_error(config: scene_lib.SceneConfig, inst: Instance,
   """Why the world of ``inst`` cannot be built (a start out of reach), or None."""
   try:
     worlds(config, [inst], generator)
-  except ValueError as err:
+  except ValueError as err:  # MazeError too: a family member that is no valid maze
     return str(err)
   return None
 

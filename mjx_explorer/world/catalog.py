@@ -3,10 +3,14 @@
 A maze spec is a shipped name (``mazes/<name>.toml``), a TOML file path, or ``gen:<seed>``
 for the generated maze ``generate(seed)`` (with a study's ``generator`` options, if any).
 ``resolve`` turns any spec into a ``Maze`` and ``geometry`` into its cached ``Geometry``.
+
+The maze family (``family``) around any maze: another channel width and arc radii scaled,
+with the centre-line length kept (the paper gives ED, not the layout: docs/CALIBRATION.md).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Any
@@ -24,9 +28,50 @@ def resolve(spec: str, generator: tuple[tuple[str, Any], ...] = ()) -> maze_lib.
 
 
 @functools.lru_cache(maxsize=4096)
-def geometry(spec: str, generator: tuple[tuple[str, Any], ...] = ()) -> maze_lib.Geometry:
-  """The geometry of a maze spec (cached; ``generator`` as in ``resolve``)."""
-  return maze_lib.build(resolve(spec, generator))
+def geometry(spec: str, generator: tuple[tuple[str, Any], ...] = (),
+             channel_width: float | None = None,
+             arc_scale: float | None = None) -> maze_lib.Geometry:
+  """The geometry of a maze spec (cached; ``generator`` as in ``resolve``), or of its family
+  member ``family(maze, channel_width, arc_scale)`` (validated) when either is given.
+
+  Raises:
+    MazeError: the family member is not a valid maze (walls cross, out of reach).
+  """
+  maze = resolve(spec, generator)
+  if channel_width is None and arc_scale is None:
+    return maze_lib.build(maze)
+  return maze_lib.validate(family(maze, channel_width, arc_scale))
+
+
+def family(maze: maze_lib.Maze, channel_width: float | None = None,
+           arc_scale: float | None = None) -> maze_lib.Maze:
+  """A member of the maze family around ``maze``: free channel width ``channel_width`` (m)
+  and every arc radius times ``arc_scale``, the centre-line length kept.
+
+  Scaling the radii by s changes the arcs' length from A to s A (the turns are kept), so
+  every line is scaled by (L_lines + (1 - s) A) / L_lines: the optimal path length, the
+  paper's ED (1.06 m for maze 1), stays. ``None``: the maze's own value.
+
+  Raises:
+    MazeError: a value outside the family (width <= 0, scale <= 0, lines that would vanish).
+  """
+  src = f"{maze.name} family"
+  width = maze.channel_width if channel_width is None else float(channel_width)
+  s = 1.0 if arc_scale is None else float(arc_scale)
+  if not (math.isfinite(width) and width > 0.0):
+    raise maze_lib.MazeError(f"{src}: channel_width: must be > 0 m, got {channel_width!r}")
+  if not (math.isfinite(s) and s > 0.0):
+    raise maze_lib.MazeError(f"{src}: arc_scale: must be > 0, got {arc_scale!r}")
+  lines = sum(g.length for g in maze.segments if g.kind == "line")
+  arcs = sum(g.length for g in maze.segments if g.kind == "arc")
+  k = (lines + (1.0 - s) * arcs) / lines if lines > 0 else 1.0
+  if k <= 0.05 or (lines == 0 and s != 1.0):
+    raise maze_lib.MazeError(f"{src}: arc_scale: {s:g} leaves no straight line to keep the "
+                             f"centre-line length {lines + arcs:.3f} m")
+  segs = tuple(dataclasses.replace(g, length=g.length * k) if g.kind == "line" else
+               dataclasses.replace(g, radius=g.radius * s, length=g.length * s)
+               if g.kind == "arc" else g for g in maze.segments)
+  return dataclasses.replace(maze, channel_width=width, segments=segs)
 
 
 def _sample(rng: np.random.Generator, name: str, n_segments: tuple[int, int], channel_width: float,

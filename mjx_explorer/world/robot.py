@@ -81,6 +81,21 @@ Q_READY = (0.0, -0.2, 0.0, -2.2, 0.0, 2.0, math.pi / 4)
 
 FLOATING_PEG_MASS = 2.0  # kg: the floating peg's (apparent) mass, as in docs/FACTS.md
 
+GAZ_FRICTION = (
+    (0.546, 0.872, 0.641, 1.279, 0.839, 0.303, 0.565),
+    (5.12, 9.07, 10.14, 5.59, 8.35, 17.13, 10.34),
+    (0.0395, 0.0259, -0.0461, 0.0362, 0.0262, -0.0210, 0.0036))
+"""(p1 N m, p2 s/rad, p3 rad/s) per joint of the Panda's friction model (Gaz et al. 2019,
+docs/FACTS.md): tau_f = p1 / (1 + exp(-p2 (qd + p3))) - p1 / (1 + exp(-p2 p3))."""
+
+PEG_FRICTION = ((3.0,) * 3, (20.0,) * 3, (0.0,) * 3)
+"""The floating peg's equivalent of ``GAZ_FRICTION`` per slide axis (p1 N, p2 s/m, p3 m/s).
+
+An assumption, of the Panda's order at the peg: Gaz's p1 / 2 = 0.15-0.64 N m per joint at a
+lever of 0.4-0.7 m from the joint axes is 0.3-1.5 N, so a Coulomb level p1 / 2 = 1.5 N per
+axis; Gaz's p2 of 5-17 s/rad over the same lever is about 20 s/m. With p3 = 0 the model is
+(p1 / 2) tanh(p2 v / 2): 1.5 N at full slip, 0.57 N at v_constE = 0.04 m/s."""
+
 
 @dataclasses.dataclass(frozen=True)
 class RobotSpec:
@@ -93,6 +108,8 @@ class RobotSpec:
     has_rotation: whether the controller also holds the orientation (6-DOF law).
     tau_max: torque (force) limit per actuator, N m (N).
     tau_rate_max: torque rate limit, N m / s (inf for the peg).
+    friction: (p1, p2, p3) per joint of the joint friction model (``GAZ_FRICTION``), scaled
+      per instance by ``Params.joint_friction``.
   """
 
   kind: str
@@ -102,6 +119,7 @@ class RobotSpec:
   has_rotation: bool
   tau_max: tuple[float, ...]
   tau_rate_max: float
+  friction: tuple[tuple[float, ...], ...] = ((), (), ())
 
 
 def _f(v) -> str:
@@ -157,7 +175,7 @@ def panda() -> RobotSpec:
       for n, t in zip(range(1, 8), TAU_MAX))
   return RobotSpec(
       kind="panda", body_xml=_panda_body_xml(), actuator_xml=actuators, n_dof=7,
-      has_rotation=True, tau_max=TAU_MAX, tau_rate_max=TAU_RATE_MAX)
+      has_rotation=True, tau_max=TAU_MAX, tau_rate_max=TAU_RATE_MAX, friction=GAZ_FRICTION)
 
 
 def floating_peg(f_max: float = 200.0) -> RobotSpec:
@@ -172,7 +190,7 @@ def floating_peg(f_max: float = 200.0) -> RobotSpec:
       for ax in "xyz")
   return RobotSpec(
       kind="peg", body_xml=body, actuator_xml=actuators, n_dof=3,
-      has_rotation=False, tau_max=(f_max,) * 3, tau_rate_max=math.inf)
+      has_rotation=False, tau_max=(f_max,) * 3, tau_rate_max=math.inf, friction=PEG_FRICTION)
 
 
 def get(kind: str) -> RobotSpec:
