@@ -22,6 +22,7 @@ rows: the full comparisons are marked ``slow`` (deselected by default; run them 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import subprocess
 import sys
@@ -50,6 +51,17 @@ def _without(lines: list[str], column: str) -> list[list[str]]:
   return [r[:j] + r[j + 1:] for r in rows]
 
 
+def _stored_columns(lines: list[str], header: list[str]) -> list[str]:
+  """``lines`` (a results.csv of today's schema) cut to the stored file's ``header``: columns
+  added since the oracle was made (new Params fields, new metrics) are left out, every
+  stored column is compared as text."""
+  rows = list(csv.reader(lines))
+  j = [rows[0].index(c) for c in header]
+  buf = io.StringIO()
+  csv.writer(buf, lineterminator="\n").writerows([[r[i] for i in j] for r in rows])
+  return buf.getvalue().splitlines(keepends=True)
+
+
 def _sweep_config(tmp_path: Path, instances: int) -> Path:
   text = SWEEP.read_text(encoding="utf-8")
   old = "instances = 64"
@@ -68,17 +80,21 @@ def test_sweep_first_chunk_reproduces_rows_0_to_31(tmp_path):
   out = tmp_path / "out"
   assert cli.main(["sweep", str(_sweep_config(tmp_path, CHUNK)), "--out", str(out),
                    "--quiet"]) == 0
-  after = _lines(out / "results.csv")
+  after = _stored_columns(_lines(out / "results.csv"), next(csv.reader(before[:1])))
   assert after == before[:1 + CHUNK]
 
 
 def test_sweep_plans_every_instance_as_before():
   from mjx_explorer.study import results, sweep
   before = list(csv.reader(_lines(DATA / "sweep_small_results.csv")))
-  assert before[0] == list(results.columns())
+  now = list(results.columns())
+  assert set(before[0]) <= set(now)  # columns are only ever added
   n = len(results.INSTANCE_COLUMNS) + len(params_lib.FIELDS)
+  stored = [c for c in now[:n] if c in before[0]]
   planned = sweep.plan(sweep.load_config(SWEEP))
-  assert [results.instance_cells(p) for p in planned] == [r[:n] for r in before[1:]]
+  cells = [dict(zip(now[:n], results.instance_cells(p))) for p in planned]
+  assert [[c[k] for k in stored] for c in cells] == [
+      [r[before[0].index(k)] for k in stored] for r in before[1:]]
 
 
 def test_census_plans_every_case_as_before():
@@ -105,7 +121,9 @@ def test_tuning_starts_where_it_did():
 def test_full_sweep_is_text_identical(tmp_path):
   out = tmp_path / "out"
   assert cli.main(["sweep", str(SWEEP), "--out", str(out), "--quiet"]) == 0
-  assert _lines(out / "results.csv") == _lines(DATA / "sweep_small_results.csv")
+  before = _lines(DATA / "sweep_small_results.csv")
+  after = _stored_columns(_lines(out / "results.csv"), next(csv.reader(before[:1])))
+  assert after == before
 
 
 @pytest.mark.slow

@@ -61,14 +61,46 @@ class Accumulator:
   dx_max: jax.Array        # m
   mode_steps: jax.Array    # (3,) int32: steps in Exploration, Bouncing, Error
   x_last: jax.Array        # (2,) last tcp position (planar)
+  energy: "EnergyAcc | None" = None  # the passivity observer (``update_energy``)
+
+
+@struct.dataclass
+class EnergyAcc:
+  """Running energy sums of one instance, J (``control.energy``; beyond the paper).
+
+  Attributes:
+    injected: sum of the positive injections 1/2 e^T (K_t - K_t-1) e of the stiffness used.
+    wanted: the same for the stiffness the self-tuning unit asked for (before the tank).
+    dissipated: sum of dt e_dot^T D e_dot. port: contact port work sum dt F_ext . x_dot.
+    drive: set-point work. observer: the passivity observer, sum (dissipated - injected)
+      (the energy the controller has absorbed net; < 0: it has produced energy).
+    observer_min: its lowest value (<= 0). nonpassive: steps whose injection exceeded their
+      dissipation (int32). limited: steps where the tank scaled the change of K (int32).
+    tank_low: the lowest tank level, J.
+  """
+
+  injected: jax.Array
+  wanted: jax.Array
+  dissipated: jax.Array
+  port: jax.Array
+  drive: jax.Array
+  observer: jax.Array
+  observer_min: jax.Array
+  nonpassive: jax.Array
+  limited: jax.Array
+  tank_low: jax.Array
 
 
 def init(x0: jax.Array) -> Accumulator:
   z = jnp.zeros((), jnp.float32)
+  zi = jnp.zeros((), jnp.int32)
   return Accumulator(
       done=jnp.zeros((), bool), outcome=jnp.asarray(TIMEOUT, jnp.int32),
       steps=jnp.zeros((), jnp.int32), path=z, f_est_sum=z, f_true_sum=z, f_est_peak=z,
-      f_true_peak=z, dx_max=z, mode_steps=jnp.zeros(3, jnp.int32), x_last=x0[:2])
+      f_true_peak=z, dx_max=z, mode_steps=jnp.zeros(3, jnp.int32), x_last=x0[:2],
+      energy=EnergyAcc(injected=z, wanted=z, dissipated=z, port=z, drive=z, observer=z,
+                       observer_min=z, nonpassive=zi, limited=zi,
+                       tank_low=jnp.full((), jnp.inf, jnp.float32)))
 
 
 def update(acc: Accumulator, x: jax.Array, x_des: jax.Array, f_est: jax.Array,
@@ -95,7 +127,24 @@ def update(acc: Accumulator, x: jax.Array, x_des: jax.Array, f_est: jax.Array,
       f_true_peak=jnp.where(live, jnp.maximum(acc.f_true_peak, ft), acc.f_true_peak),
       dx_max=jnp.where(live, jnp.maximum(acc.dx_max, jnp.linalg.norm(x_des - x)), acc.dx_max),
       mode_steps=acc.mode_steps + live * jax.nn.one_hot(mode, 3, dtype=jnp.int32),
-      x_last=jnp.where(live, x, acc.x_last))
+      x_last=jnp.where(live, x, acc.x_last), energy=acc.energy)
+
+
+def update_energy(acc: Accumulator, led: Any) -> Accumulator:
+  """Adds one step's ``control.energy.Ledger`` to the passivity observer, unless the outcome
+  is reached (``acc`` already updated by ``update`` for this step)."""
+  e, live = acc.energy, ~acc.done
+  w = live.astype(jnp.float32)
+  observer = e.observer + w * (led.diss - led.inj)
+  return acc.replace(energy=EnergyAcc(
+      injected=e.injected + w * jnp.maximum(led.inj, 0.0),
+      wanted=e.wanted + w * jnp.maximum(led.inj_wanted, 0.0),
+      dissipated=e.dissipated + w * led.diss, port=e.port + w * led.env,
+      drive=e.drive + w * led.drive, observer=observer,
+      observer_min=jnp.minimum(e.observer_min, observer),
+      nonpassive=e.nonpassive + (live & (led.inj > led.diss)).astype(jnp.int32),
+      limited=e.limited + (live & led.limited).astype(jnp.int32),
+      tank_low=jnp.where(live, jnp.minimum(e.tank_low, led.tank), e.tank_low)))
 
 
 def summarize(acc: Accumulator, n_bounces, dt: float) -> dict[str, np.ndarray]:
@@ -119,6 +168,20 @@ def summarize(acc: Accumulator, n_bounces, dt: float) -> dict[str, np.ndarray]:
       "t_error": mode_steps[..., 2] * dt,
       "n_bounces": np.asarray(n_bounces),
       "x_final": np.asarray(acc.x_last),
+      **_energy_summary(acc.energy, steps),
+  }
+
+
+def _energy_summary(e: EnergyAcc, steps: np.ndarray) -> dict[str, np.ndarray]:
+  """The passivity observer's metrics, J or shares of the steps before the outcome."""
+  return {
+      "e_injected": np.asarray(e.injected), "e_wanted": np.asarray(e.wanted),
+      "e_dissipated": np.asarray(e.dissipated), "e_port": np.asarray(e.port),
+      "e_drive": np.asarray(e.drive),
+      "nonpassive_share": np.asarray(e.nonpassive) / steps,
+      "po_deficit": 0.0 - np.asarray(e.observer_min),
+      "limited_share": np.asarray(e.limited) / steps,
+      "tank_low": np.asarray(e.tank_low),
   }
 
 
