@@ -175,6 +175,10 @@ def cmd_run(args: argparse.Namespace) -> int:
   overrides.update(parse_overrides(args.set or []))
   if args.noise is not None:
     overrides["noise_std"] = args.noise
+  from mjx_explorer.study import scenes as scenes_lib
+  scene = scenes_lib.load(args.scene)  # its physics < --params < --set and the flags
+  if scene is not None:
+    overrides = {**dict(scene.params), **overrides}
   for p in profiles:
     if p not in params_lib.PROFILES:
       raise UserError(f"--profile {p}: unknown profile (choose high, low, self-tuning or all)")
@@ -187,9 +191,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     field, problem = str(err).split(": ", 1)
     raise UserError(f"--{field.replace('_', '-')} {contact[field]}: {problem}") from None
   try:
-    geometry = instances_lib.geometry(args.maze)
+    geometry = scenes_lib.apply_instance(instances_lib.Instance(args.maze), scene).geometry()
   except maze_lib.MazeError as err:
-    raise UserError(str(err)) from None
+    raise UserError(f"{args.scene + ': ' if scene else ''}{err}") from None
   for name, v in overrides.items():  # a field the planner or robot does not read: refused
     problem = config_lib.unread(name, v, args.planner, args.robot)
     if problem:
@@ -215,8 +219,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     for b in range(args.batch):
       lateral = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_LATERAL, BATCH_LATERAL))
       heading = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_HEADING, BATCH_HEADING))
-      instances.append(instances_lib.Instance(args.maze, lateral, heading,
-                                              seed=args.seed * 100003 + b, **contact))
+      instances.append(scenes_lib.apply_instance(instances_lib.Instance(
+          args.maze, lateral, heading, seed=args.seed * 100003 + b, **contact), scene))
   v = float(param_sets[0].v_explore)
   duration = default_duration(geometry.length, v) if args.duration is None else args.duration
   scene_cfg = instances_lib.scene_for(instances, robot=args.robot)
@@ -239,7 +243,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
   out.mkdir(parents=True, exist_ok=True)
   result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,
-            "optimal_length": geometry.length, "contact": contact_lib.values(**contact),
+            "optimal_length": geometry.length, "contact": contact_lib.values(**instances[0].contact),
             "duration_limit": duration, "profiles": {}}
   rows = []
   for j, p in enumerate(profiles):
@@ -412,6 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
                  help="contact solref time constant, s (default 0.02; >= 0.002)")
   p.add_argument("--solref-dampratio", type=float, default=None,
                  help="contact solref damping ratio (default 1)")
+  p.add_argument("--scene", help="scene preset TOML (scenes/nominal.toml, scenes/calibrated.toml): "
+                                 "world and sensing values; the flags, --params and --set win")
   p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")
   p.add_argument("--set", action="append", metavar="NAME=VALUE",
                  help="override a parameter (repeatable); NAME is one of "
@@ -432,6 +438,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config")
     p.add_argument("--out", help="output folder (default from the config)")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--scene", help="scene preset TOML (scenes/; the config wins where both "
+                                   "set a value)")
     p.set_defaults(func=lambda a, module=module: _sub_module(module, a))
   return ap
 

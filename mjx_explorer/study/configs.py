@@ -28,8 +28,10 @@ ROBOTS = ("panda", "peg")
 PLANNERS = ("paper", "robust", "switch")
 ESTIMATORS = ("grad", "es")
 OPTIMIZERS = ("adam", "sgd")
-CONTACT_KEYS = ("friction", "solref_timeconst", "solref_dampratio")
-"""Per-instance contact ranges of ``[world]`` (``scene.make_world``'s contact keywords)."""
+WORLD_KEYS = contact_lib.KEYS + ("channel_width", "arc_scale")
+"""Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``instances.Instance``:
+the contact keywords of ``scene.make_world``, then the maze family of ``catalog.family``)."""
+CONTACT_KEYS = WORLD_KEYS  # the former name (it held the contact keys only)
 GEN_ANY = config_lib.GEN_ANY
 GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
                        if k not in ("seed", "max_tries"))
@@ -81,7 +83,8 @@ TUNE: config_lib.Schema = {
                                  "clip": Field("num", 0.0, nonneg=True)}),
     "es": Field("table", keys={"population": Field("int", 8, lo=1),
                                "sigma": Field("num", 0.05, positive=True)}),
-    "train": Field("table", keys=_SET), "heldout": Field("table", keys=_SET)}
+    "train": Field("table", keys=_SET), "heldout": Field("table", keys=_SET),
+    "world": Field("table", {})}
 """The keys of a tuning config (examples/tune_small.toml)."""
 
 
@@ -98,7 +101,8 @@ class SweepConfig:
     robot: ``"panda"`` or ``"peg"``. duration: episode time limit, s.
     out: results folder (the CLI's --out overrides it).
     params: fixed values ``(name, value)``, optionally ``("profile", name)``.
-    grid: ``(name, values)``: the cartesian product, in listing order.
+    grid: ``(name, values)``: the cartesian product, in listing order (``Params`` fields,
+      ``profile`` or ``WORLD_KEYS``: per-instance world values).
     random: ``(name, (lo, hi))``: uniform per instance.
     mazes: maze specs: shipped name, path, ``gen:<seed>`` or ``gen:*`` (one per instance).
     lateral: start offset range, m. heading: start heading range, deg.
@@ -106,7 +110,9 @@ class SweepConfig:
     source: the file it came from (for messages).
     planner: ``"paper"``, ``"robust"`` or ``"switch"`` (``RolloutConfig.planner``; with
       ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
-    solref_timeconst, solref_dampratio: contact ranges (s, -), or None for the nominal.
+    solref_timeconst, solref_dampratio, solimp_dmin, solimp_width: contact ranges (s, -,
+      -, m), or None for the nominal. channel_width, arc_scale: maze family ranges (m, -),
+      or None for each maze's own (``catalog.family``).
   """
 
   name: str
@@ -127,6 +133,10 @@ class SweepConfig:
   planner: str = "paper"
   solref_timeconst: Range | None = None
   solref_dampratio: Range | None = None
+  solimp_dmin: Range | None = None
+  solimp_width: Range | None = None
+  channel_width: Range | None = None
+  arc_scale: Range | None = None
 
   @property
   def n_chunks(self) -> int:
@@ -150,7 +160,7 @@ class SweepConfig:
     """The normalised config (defaults filled, ``out`` and ``source`` left out): hashed."""
     world = {"mazes": list(self.mazes), "lateral": list(self.lateral),
              "heading": list(self.heading)}
-    for k in CONTACT_KEYS:
+    for k in WORLD_KEYS:
       if getattr(self, k) is not None:
         world[k] = list(getattr(self, k))
     return {"name": self.name, "seed": self.seed, "instances": self.instances,
@@ -229,22 +239,78 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
                           "instances")
   name = Path(source).stem if c["name"] is None else c["name"]
   fixed = config_lib.param_values(c["params"], source)
-  grid = config_lib.param_grid(c["grid"], source, fixed)
+  world_grid = world_grid_values(c["grid"], c["world"], source)
+  grid = config_lib.param_grid({k: v for k, v in c["grid"].items() if k not in WORLD_KEYS},
+                               source, fixed)
+  order = list(c["grid"])
+  grid = tuple(sorted(grid + world_grid, key=lambda kv: order.index(kv[0])))
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
   check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
   world = c["world"]
   check_starts(world["mazes"], world["lateral"], source, "world.lateral")
-  for k in CONTACT_KEYS:
+  for k in WORLD_KEYS:
     for v in world[k] or ():
-      try:
-        contact_lib.check(**{k: v})
-      except ValueError as err:
-        raise error(source, f"world.{k}", str(err).split(": ", 1)[1]) from None
+      check_world_value(k, v, source, f"world.{k}")
+  check_family(world["mazes"], {k: list(world[k] or ()) + list(dict(world_grid).get(k, ()))
+                                for k in ("channel_width", "arc_scale")}, source,
+               {k: ("grid." if k in dict(world_grid) else "world.") + k
+                for k in ("channel_width", "arc_scale")})
   return SweepConfig(
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], world["friction"], source,
-      c["planner"], world["solref_timeconst"], world["solref_dampratio"])
+      c["planner"], **{k: world[k] for k in WORLD_KEYS[1:]})
+
+
+def check_world_value(key: str, v: float, source: str, field: str) -> None:
+  """One value of a world field: contact values as MuJoCo honours them, family values > 0."""
+  if key in contact_lib.KEYS:
+    try:
+      contact_lib.check(**{key: v})
+    except ValueError as err:
+      raise error(source, field, str(err).split(": ", 1)[1]) from None
+  elif not (config_lib.is_num(v) and v > 0):
+    raise error(source, field, f"must be a number > 0, got {v!r}")
+
+
+def check_family(mazes, values: Mapping[str, list], source: str,
+                 fields: Mapping[str, str]) -> None:
+  """Every shipped or file maze is a valid maze at every listed width and arc scale."""
+  widths, scales = values["channel_width"] or [None], values["arc_scale"] or [None]
+  if widths == [None] and scales == [None]:
+    return
+  for spec in mazes:
+    if spec.startswith("gen:"):
+      continue
+    for w in widths:
+      for sc in scales:
+        try:
+          catalog.geometry(spec, (), w, sc)
+        except ValueError as err:
+          key = "channel_width" if sc is None else "arc_scale"
+          raise error(source, fields[key], f"{spec} at channel_width {w}, arc_scale {sc}: "
+                      f"{str(err).split(': ', 2)[-1]}") from None
+
+
+def world_grid_values(table: Mapping, world: Mapping, source: str
+                      ) -> tuple[tuple[str, tuple], ...]:
+  """The ``[grid]`` entries that are world fields (``WORLD_KEYS``), checked."""
+  out = []
+  for k, v in table.items():
+    if k not in WORLD_KEYS:
+      continue
+    field = f"grid.{k}"
+    if world.get(k) is not None:
+      raise error(source, field, f"also set in [world] ({k} = [lo, hi])")
+    if not isinstance(v, list) or not v or not all(config_lib.is_num(x) for x in v):
+      raise error(source, field, f"must be a non-empty list of numbers, got {v!r}")
+    vals = tuple(float(x) for x in v)
+    if len(set(vals)) != len(vals):
+      raise error(source, field, f"repeated value in {v!r}")
+    for x in vals:
+      check_world_value(k, x, source, field)
+    out.append((k, vals))
+  return tuple(out)
 
 
 def load_sweep(path: str | Path) -> SweepConfig:
@@ -323,6 +389,7 @@ class TuneConfig:
   train: MazeSet = MazeSet()
   heldout: MazeSet = MazeSet()
   source: str = "<config>"
+  world: tuple[tuple[str, float], ...] = ()  # fixed world fields of every instance (WORLD_KEYS)
 
   @property
   def init(self) -> dict[str, float]:
@@ -388,7 +455,18 @@ def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
       name, c["robot"], c["duration"], c["seed"], c["out"] or f"runs/{name}", c["estimator"],
       c["iterations"], Objective(**c["objective"]), tuple(base.items()), names, lo, hi,
       o["name"], o["lr"], g["temperature"], g["block"], g["truncate"], g["clip"],
-      es["population"], es["sigma"], train, heldout, source)
+      es["population"], es["sigma"], train, heldout, source, _tune_world(c["world"], source))
+
+
+def _tune_world(table: Mapping, source: str) -> tuple[tuple[str, float], ...]:
+  """A tuning config's ``[world]``: one value per world field (``WORLD_KEYS``)."""
+  for k, v in table.items():
+    if k not in WORLD_KEYS:
+      raise error(source, f"world.{k}", f"unknown world field (expected {', '.join(WORLD_KEYS)})")
+    if not config_lib.is_num(v):
+      raise error(source, f"world.{k}", f"must be a number, got {v!r}")
+    check_world_value(k, float(v), source, f"world.{k}")
+  return tuple(sorted((k, float(v)) for k, v in table.items()))
 
 
 def load_tune(path: str | Path) -> TuneConfig:

@@ -14,7 +14,7 @@ from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import runner as runner_lib
-from mjx_explorer.study.configs import CONTACT_KEYS, SweepConfig, parse_sweep
+from mjx_explorer.study.configs import WORLD_KEYS, SweepConfig, parse_sweep
 from mjx_explorer.world import scene as scene_lib
 
 
@@ -56,7 +56,7 @@ def load_replay(spec: str) -> Replay:
   row = dict(zip(results.header, results_lib.parse_line(results.lines[index])))
   inst = instances_lib.Instance(row["maze"], float(row["lateral"]), float(row["heading"]),
                                 seed=int(row["seed"]),
-                                **{k: float(row[k]) if row[k] else None for k in CONTACT_KEYS})
+                                **{k: float(row[k]) if row.get(k) else None for k in WORLD_KEYS})
   values = tuple((k, float(np.float32(row[k]))) for k in params_lib.FIELDS)
   planned = instances_lib.Planned(index, inst, values, cell=int(row["cell"]),
                                   chunk=int(row["chunk"]))

@@ -29,9 +29,11 @@ from mjx_explorer.study.configs import SweepConfig
 
 FORMAT = "mjx-explorer-sweep/2"  # 2: contact fields (walls at the instance friction)
 
-INSTANCE_COLUMNS = ("index", "chunk", "cell", "maze", "lateral", "heading", "friction", "seed",
-                    "solref_timeconst", "solref_dampratio")
-"""An empty contact cell means the scene's nominal value."""
+WORLD_COLUMNS = ("solref_timeconst", "solref_dampratio", "solimp_dmin", "solimp_width",
+                 "channel_width", "arc_scale")
+INSTANCE_COLUMNS = ("index", "chunk", "cell", "maze", "lateral", "heading", "friction",
+                    "seed") + WORLD_COLUMNS
+"""An empty world cell means the scene's nominal value (the maze's own, for the family)."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -81,7 +83,7 @@ def instance_cells(p) -> list[str]:
   cells = [str(p.index), str(p.chunk), str(p.cell), inst.maze, repr(inst.lateral),
            repr(inst.heading), "" if inst.friction is None else repr(inst.friction),
            str(inst.seed)]
-  cells += ["" if v is None else repr(v) for v in (inst.solref_timeconst, inst.solref_dampratio)]
+  cells += ["" if getattr(inst, k) is None else repr(getattr(inst, k)) for k in WORLD_COLUMNS]
   return cells + [str(np.float32(p.values[k])) for k in params_lib.FIELDS]
 
 

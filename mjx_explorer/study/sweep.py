@@ -47,9 +47,10 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import progress as progress_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import sharding
 from mjx_explorer.study import summary as summary_lib
-from mjx_explorer.study.configs import CONTACT_KEYS, GEN_ANY, SweepConfig, load_sweep, parse_sweep
+from mjx_explorer.study.configs import GEN_ANY, WORLD_KEYS, SweepConfig, load_sweep, parse_sweep
 from mjx_explorer.world import maze as maze_lib
 
 Config = SweepConfig
@@ -66,9 +67,10 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   """Instance ``i`` of the sweep, from ``default_rng([seed, i])`` alone.
 
   Draw order (fixed whatever the config holds): noise seed, generated-maze seed, lateral,
-  heading, friction, then the ``[random]`` parameters in listing order, then the contact
-  solref time constant and damping ratio (after the others, so that configs without them
-  draw what they drew before they existed). Parameter
+  heading, friction, then the ``[random]`` parameters in listing order, then the other world
+  fields in ``WORLD_KEYS`` order (solref, solimp, maze family: after the others, so that
+  configs without them draw what they drew before they existed). A world field of [grid]
+  replaces its draw. Parameter
   precedence: defaults < profile (params or grid) < [params] < [grid] < [random].
   """
   rng = np.random.default_rng([config.seed, i])
@@ -78,23 +80,25 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   heading = float(rng.uniform(*config.heading))
   friction = float(rng.uniform(*(config.friction or (0.0, 1.0))))
   drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in config.random}
-  solref = {k: float(rng.uniform(*(getattr(config, k) or (0.0, 1.0))))
-            for k in CONTACT_KEYS[1:]}
-  solref = {k: v if getattr(config, k) is not None else None for k, v in solref.items()}
+  world = {k: float(rng.uniform(*(getattr(config, k) or (0.0, 1.0)))) for k in WORLD_KEYS[1:]}
+  world = {k: v if getattr(config, k) is not None else None for k, v in world.items()}
   cell = i % config.n_cells
   combo, spec = config.cell(cell)
+  world.update({k: float(v) for k, v in combo.items() if k in WORLD_KEYS[1:]})
+  if "friction" in combo:
+    friction = float(combo["friction"])
   fixed = dict(config.params)
   profile = combo.get("profile", fixed.get("profile"))
   values = _defaults()
   values.update(params_lib.PROFILES.get(profile, {}))
   values.update({k: v for k, v in fixed.items() if k != "profile"})
-  values.update({k: v for k, v in combo.items() if k != "profile"})
+  values.update({k: v for k, v in combo.items() if k != "profile" and k not in WORLD_KEYS})
   values.update(drawn)
   values = {k: float(np.float32(values[k])) for k in params_lib.FIELDS}
   maze = f"gen:{maze_seed}" if spec == GEN_ANY else spec
-  inst = instances_lib.Instance(maze, lateral, heading,
-                                friction if config.friction is not None else None, noise_seed,
-                                **solref)
+  has_friction = config.friction is not None or "friction" in combo
+  inst = instances_lib.Instance(maze, lateral, heading, friction if has_friction else None,
+                                noise_seed, **world)
   return instances_lib.Planned(i, inst, tuple(values.items()), cell=cell,
                                chunk=i // config.chunk)
 
@@ -299,7 +303,9 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
 def main(args: argparse.Namespace) -> int:
   """``mjx-explorer sweep CONFIG.toml [--out DIR] [--quiet]``; several hosts: see ``sharding``."""
   sharding.initialize_from_env()
-  config = load_sweep(args.config)
+  scene = scenes_lib.load(getattr(args, "scene", None))
+  config = (load_sweep(args.config) if scene is None else parse_sweep(
+      scenes_lib.sweep_data(config_lib.read_toml(args.config), scene), args.config))
   try:
     result = run(config, args.out, quiet=args.quiet)
   except KeyboardInterrupt:

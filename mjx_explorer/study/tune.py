@@ -51,7 +51,9 @@ from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
+from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import results as results_lib
+from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study.configs import (MazeSet, Objective, TuneConfig, load_tune as load_config,
                                         parse_tune as parse_config)
 from mjx_explorer.study.tune_space import (V_REF, feasible, finite_mean, from_unit,
@@ -106,6 +108,7 @@ def instances(config: TuneConfig, key: str, scene: scene_lib.SceneConfig,
   ms = getattr(config, key)
   insts = instances_lib.draw_starts([s for s, _ in geoms], ms.starts, ms.seed, ms.lateral,
                                     ms.heading)
+  insts = [dataclasses.replace(i, **dict(config.world)) for i in insts]  # --scene, [world]
   try:
     worlds = instances_lib.worlds(scene, insts, ms.generator)
   except ValueError:  # a start out of reach: name its maze
@@ -418,7 +421,9 @@ def report(config: TuneConfig, result: TuneResult) -> str:
 
 def main(args: argparse.Namespace) -> int:
   """``mjx-explorer tune CONFIG.toml [--out DIR] [--quiet]``."""
-  config = load_config(args.config)
+  scene = scenes_lib.load(getattr(args, "scene", None))
+  config = (load_config(args.config) if scene is None else configs_lib.parse_tune(
+      scenes_lib.tune_data(config_lib.read_toml(args.config), scene), args.config))
   config_lib.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
   tuner = Tuner(config)  # builds every maze and world: input errors surface before compute
   run(config, args.out, quiet=args.quiet, tuner=tuner)

@@ -1,0 +1,149 @@
+"""Scene presets: the physics and sensing a study runs in, as one TOML file (``--scene``).
+
+A preset names values of the per-instance world fields (``configs.WORLD_KEYS``: contact
+friction, solref, solimp, the maze family's channel width and arc scale) and of the
+``Params`` fields that model the robot rather than the method (sensing noise, filter,
+bias, latency, joint friction, ...). ``run``, ``sweep`` and ``tune`` take ``--scene FILE``;
+the config or the command line wins over the preset wherever both set a value.
+scenes/nominal.toml is the project's nominal scene, scenes/calibrated.toml the fit of
+``mjx-explorer calibrate`` (docs/CALIBRATION.md).
+
+File::
+
+  name = "calibrated"
+  description = "..."
+  [world]
+  friction = 0.45
+  [params]
+  noise_std = 0.05
+  [fit]            # free-form notes (the calibration writes its distance here); not read
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Mapping
+
+from mjx_explorer import config as config_lib
+from mjx_explorer import params as params_lib
+from mjx_explorer.config import UserError, error
+from mjx_explorer.study import configs as configs_lib
+from mjx_explorer.study import instances as instances_lib
+
+TOP = ("name", "description", "world", "params", "fit")
+METHOD_FIELDS = ("k_max", "k_min", "variant", "reading")
+"""Params fields a scene may not set: they choose the method (profile, planner), not physics."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+  """A validated scene preset: world values and Params values, as sorted pairs."""
+
+  name: str
+  world: tuple[tuple[str, float], ...] = ()
+  params: tuple[tuple[str, float], ...] = ()
+  source: str = "<scene>"
+  description: str = ""
+
+
+def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
+  """A ``Scene`` from a parsed TOML table; raises ``UserError`` naming file and field."""
+  if not isinstance(data, Mapping):
+    raise error(source, "scene", "expected a table")
+  for k in data:
+    if k not in TOP:
+      raise error(source, k, f"unknown field (expected {', '.join(TOP)})")
+  for k in ("world", "params", "fit"):
+    if not isinstance(data.get(k, {}), Mapping):
+      raise error(source, k, "expected a table")
+  world = dict(data.get("world", {}))
+  for k, v in world.items():
+    if k not in configs_lib.WORLD_KEYS:
+      raise error(source, f"world.{k}", f"unknown world field (expected "
+                  f"{', '.join(configs_lib.WORLD_KEYS)})")
+    if not config_lib.is_num(v):
+      raise error(source, f"world.{k}", f"must be a number, got {v!r}")
+    configs_lib.check_world_value(k, float(v), source, f"world.{k}")
+  params = dict(data.get("params", {}))
+  for k, v in params.items():
+    if k in METHOD_FIELDS or k == "profile":
+      raise error(source, f"params.{k}", "chooses the method, not the scene (set it in the "
+                  "config or with --set)")
+    if k not in params_lib.FIELDS:
+      raise error(source, f"params.{k}", "unknown parameter")
+    if not config_lib.is_num(v):
+      raise error(source, f"params.{k}", f"must be a number, got {v!r}")
+  try:
+    params_lib.make(**params)
+  except params_lib.ParamsError as err:
+    raise error(source, f"params.{str(err).split(': ', 1)[0]}",
+                str(err).split(": ", 1)[1]) from None
+  name = data.get("name", Path(source).stem)
+  if not isinstance(name, str):
+    raise error(source, "name", f"must be a string, got {name!r}")
+  return Scene(name, tuple(sorted((k, float(v)) for k, v in world.items())),
+               tuple(sorted((k, float(v)) for k, v in params.items())), source,
+               str(data.get("description", "")))
+
+
+def load(path: str | Path | None) -> Scene | None:
+  """Reads and validates a scene preset (None: no preset)."""
+  if path is None:
+    return None
+  return parse(config_lib.read_toml(path), str(path))
+
+
+def apply_instance(inst: instances_lib.Instance, scene: Scene | None) -> instances_lib.Instance:
+  """The instance with the scene's world values where it has none of its own."""
+  if scene is None:
+    return inst
+  return dataclasses.replace(inst, **{k: v for k, v in scene.world
+                                      if getattr(inst, k) is None})
+
+
+def sweep_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
+  """A sweep config table with the scene merged in: its world values become one-point
+  ``[world]`` ranges and its parameters join ``[params]``, unless the config sets them
+  (in [world], [grid], [params] or [random])."""
+  data = dict(data)
+  if scene is None:
+    return data
+  grid, rand = dict(data.get("grid", {})), dict(data.get("random", {}))
+  world = dict(data.get("world", {}))
+  for k, v in scene.world:
+    if k not in world and k not in grid:
+      world[k] = [v, v]
+  fixed = dict(data.get("params", {}))
+  data["params"] = {**{k: v for k, v in scene.params if k not in grid and k not in rand},
+                    **fixed}
+  data["world"] = world
+  return data
+
+
+def tune_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
+  """A tuning config table with the scene's parameters under its ``[params]`` (the config
+  wins) and its world values as ``world`` (``TuneConfig.world``)."""
+  data = dict(data)
+  if scene is None:
+    return data
+  tuned = dict(data.get("tune", {}))
+  data["params"] = {**{k: v for k, v in scene.params if k not in tuned},
+                    **dict(data.get("params", {}))}
+  data["world"] = {**dict(scene.world), **dict(data.get("world", {}))}
+  return data
+
+
+def to_toml(name: str, description: str, world: Mapping[str, float],
+            params: Mapping[str, float], fit: Mapping[str, Any] | None = None) -> str:
+  """The text of a scene preset file (``parse`` reads it back)."""
+  q = lambda s: '"' + str(s).replace("\\", "\\\\").replace('"', '\\"') + '"'
+  val = lambda v: q(v) if isinstance(v, str) else repr(float(v))
+  lines = [f"name = {q(name)}", f"description = {q(description)}", "", "[world]"]
+  lines += [f"{k} = {val(v)}" for k, v in world.items()]
+  lines += ["", "[params]"] + [f"{k} = {val(v)}" for k, v in params.items()]
+  if fit:
+    lines += ["", "[fit]"] + [f"{k} = {val(v)}" for k, v in fit.items()]
+  return "\n".join(lines) + "\n"
+
+
