@@ -211,7 +211,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     values = dict(params_lib.PROFILES[p]) if not args.params or p != base_profile else {}
     values.update(overrides)
     # A tuned file sets the gains; the profile name decides k_max/k_min unless the file does.
-    param_sets.append(profile_params(p, {k: v for k, v in values.items()}))
+    try:
+      param_sets.append(profile_params(p, {k: v for k, v in values.items()}))
+    except UserError as err:  # name where the offending value came from
+      name = str(err).split(":", 1)[0]
+      given = {pair.split("=", 1)[0].strip() for pair in args.set or ()}
+      where = ("--set " if name in given else "--noise: " if name == "noise_std" and
+               args.noise is not None else f"{args.params}: " if args.params else
+               f"--profile {p}: ")
+      raise UserError(f"{where}{err}") from None
 
   rng = np.random.default_rng(args.seed)
   instances = []
@@ -318,7 +326,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
   written = [out / "metrics.json"]
   if trace is not None:
     written += paper_plots.write_trajectory_plot(
-        out / "trajectory.png", inst.geometry(), trace,
+        out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
         np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
@@ -371,9 +379,14 @@ def _config_epilog(command: str) -> str:
   """The fields of a sweep or tune config with their defaults, and the examples to start from."""
   from mjx_explorer import config as config_lib
   from mjx_explorer.study import configs
+  if command == "calibrate":
+    from mjx_explorer.study import calibrate
+    return ("Start from examples/calibrate_cpu.toml (docs/CALIBRATION.md). Fields of the "
+            "config (TOML), with their defaults:\n  " + "\n  ".join(
+                config_lib.describe(calibrate.SCHEMA)))
   schema = {"sweep": configs.SWEEP, "tune": configs.TUNE}[command]
   examples = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "examples").glob(
-      "*.toml") if ("tune" in p.name) == (command == "tune"))
+      "*.toml") if ("tune" in p.name) == (command == "tune") and "calibrate" not in p.name)
   params = ", ".join(params_lib.FIELDS)
   return ("Start from a file in examples/ (" + ", ".join(examples) + "; each says what it "
           "runs and how long). Fields of the config (TOML), with their defaults:\n  "
@@ -431,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "plot; only --out, --no-plot and --quiet apply")
   p.set_defaults(func=cmd_run)
 
-  for name, module in (("sweep", "sweep"), ("tune", "tune")):
+  for name, module in (("sweep", "sweep"), ("tune", "tune"), ("calibrate", "calibrate_run")):
     p = sub.add_parser(name, help=f"{name} from a TOML config (examples/)",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        lazy_epilog=lambda name=name: _config_epilog(name))
@@ -446,6 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _sub_module(module: str, args: argparse.Namespace) -> int:
   from mjx_explorer.study import sweep, tune  # lazy: jax starts only for the commands that run
+  if module == "calibrate_run":
+    from mjx_explorer.study import calibrate_run
+    return calibrate_run.main(args)
   return {"sweep": sweep, "tune": tune}[module].main(args)
 
 

@@ -147,6 +147,8 @@ CASES = [
     # --- unbounded work
     ("tiny_arc_step", {"m.toml": ARC_MAZE.format(step=0.01)}, ["validate", "{dir}/m.toml"],
      "m.toml: arc_step: 0.01 deg makes"),
+    ("too_many_screws", {"m.toml": L_CORNER + "[[clutter]]\nat = 0.1\n" * 40},
+     ["validate", "{dir}/m.toml"], "m.toml: clutter: 40 screws, more than"),
     ("sweep_huge_instances", {"s.toml": sweep(instances=10**12)}, ["sweep", "{dir}/s.toml"],
      "instances: 1000000000000 instances need about"),
     ("run_huge_batch", {}, ["run", "--robot", "peg", "--batch", "100000000"],

@@ -96,3 +96,29 @@ def test_failed_start_writes_nothing(tmp_path, capsys):
   assert code == 2, err
   assert err.count("\n") == 1 and "Traceback" not in err and "reach" in err, err
   assert not out.exists()
+
+
+def test_replay_after_editing_a_maze_file_is_refused(tmp_path, capsys):
+  """A replay rebuilds its row's world from the maze file: an edited file would replay
+  another maze under the old row."""
+  maze, config, out = _setup(tmp_path)
+  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  (out / "results.csv").write_text("")
+  maze.write_text(maze.read_text().replace("line = 0.18", "line = 0.19"))
+  capsys.readouterr()
+  code = cli.main(["run", "--replay", f"{out / 'results.csv'}:0", "--quiet"])
+  err = capsys.readouterr().err
+  assert code == 2 and err.count("\n") == 1, err
+  assert str(maze) in err and "changed since the sweep started" in err, err
+
+
+def test_manifest_from_before_input_hashes_resumes_with_a_note(tmp_path, capsys):
+  maze, config, out = _setup(tmp_path)
+  cfg = sweep.load_config(config)
+  sweep.run(cfg, out, max_chunks=0)
+  man = json.loads((out / "sweep.json").read_text())
+  del man["inputs"]
+  (out / "sweep.json").write_text(json.dumps(man))
+  capsys.readouterr()
+  assert sweep.run(cfg, out, max_chunks=0).ran_chunks == ()
+  assert "predates input hashes" in capsys.readouterr().err

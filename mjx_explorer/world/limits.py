@@ -23,6 +23,8 @@ walls of a 45 mm channel by 0.5 mm)."""
 MAX_WALLS = 400
 """Walls one maze may have (the shipped mazes need at most 40): the scene holds one geom slot
 per wall for every instance, so a tiny ``arc_step`` costs memory and compile time."""
+MAX_CLUTTER = 32
+"""Screws one maze may have (scene slots of every instance, like the walls)."""
 MAX_PIECES = (MAX_WALLS - 1) // 2
 """Centre-line pieces (chords and lines) of one maze: each gives a wall on either side."""
 

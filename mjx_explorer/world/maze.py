@@ -213,6 +213,8 @@ def parse(data: dict, source: str) -> Maze:
            "a corner must sit between two lines or arcs")
   items = data.get("clutter", [])
   _check(isinstance(items, list), source, "clutter", "must be an array of tables ([[clutter]])")
+  _check(len(items) <= limits.MAX_CLUTTER, source, "clutter",
+         f"{len(items)} screws, more than {limits.MAX_CLUTTER} (one scene slot each)")
   length = sum(s.length for s in segs)
   clutter = tuple(_clutter(item, i, source, w, length) for i, item in enumerate(items))
   maze = Maze(data["name"], data.get("description", ""), w, t, h, origin, heading, segs,
