@@ -293,6 +293,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
   from mjx_explorer.study import replay as replay_lib
   from mjx_explorer.study import results as results_lib
   from mjx_explorer.viz import paper as paper_plots
+  from mjx_explorer.viz import table as table_lib
   rep = replay_lib.load_replay(args.replay)
   traced = not getattr(args, "no_plot", False)
   inst, vals = rep.planned.instance, rep.planned.values
@@ -322,9 +323,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
             "instance": dataclasses.asdict(inst),
             "params": vals, "sweep_row": before, "metrics": cells, "identical": not diff,
             "differences": diff}
-  (out / "metrics.json").write_text(json.dumps(result, indent=1) + "\n")
+  (out / "metrics.json").write_text(json.dumps(table_lib.strict(result), indent=1,
+                                               allow_nan=False) + "\n")
   written = [out / "metrics.json"]
-  if trace is not None:
+  if trace is None:
+    print("no plot: --no-plot", file=sys.stderr)
+  else:
     written += paper_plots.write_trajectory_plot(
         out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],

@@ -124,11 +124,11 @@ def summary_markdown(s: dict, max_failures: int = 50) -> str:
 
 
 def jsonable(x: Any) -> Any:
-  """NaN -> None and numpy scalars -> Python, recursively (strict JSON)."""
+  """NaN and +-inf -> None and numpy scalars -> Python, recursively (strict JSON)."""
   if isinstance(x, np.generic):
     x = x.item()
   if isinstance(x, float):
-    return None if math.isnan(x) else x
+    return x if math.isfinite(x) else None  # JSON has no NaN, Infinity
   if isinstance(x, dict):
     return {k: jsonable(v) for k, v in x.items()}
   if isinstance(x, (list, tuple)):
