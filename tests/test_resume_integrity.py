@@ -122,3 +122,18 @@ def test_manifest_from_before_input_hashes_resumes_with_a_note(tmp_path, capsys)
   capsys.readouterr()
   assert sweep.run(cfg, out, max_chunks=0).ran_chunks == ()
   assert "predates input hashes" in capsys.readouterr().err
+
+
+def test_any_file_a_config_names_is_hashed_and_checked(tmp_path):
+  """Not only mazes: a scene preset or any other file a config names by path."""
+  from mjx_explorer.study import integrity
+  scene = tmp_path / "scene.toml"
+  scene.write_text("friction = 0.3\n")
+  config = {"scene": str(scene), "world": {"mazes": ["maze1", "gen:5", "gen:*"]}, "x": "text"}
+  old = integrity.inputs(config)
+  assert set(old["files"]) == {str(scene), "maze1"}
+  assert integrity.changed(old, integrity.inputs(config)) is None
+  scene.write_text("friction = 0.4\n")
+  assert integrity.changed(old, integrity.inputs(config)).startswith(f"inputs.files.{scene}:")
+  scene.unlink()
+  assert "the file is gone" in integrity.changed(old, integrity.inputs(config))
