@@ -15,20 +15,23 @@ point. A constant K gives P_inj = 0; the self-tuning unit rotates K with the mot
 injects energy when the stiff axis swings onto a tracking error.
 
 Discrete time (control period dt; ``step`` at step t returns the terms of the physics
-interval t-1 -> t that just ended, plus the injection of step t's own change of K, J):
-with K_t, D_t the impedance of step t, e_t, e_dot_t its errors, m_t = x_d,t - x_d,t-1,
+interval t-1 -> t that just ended, plus the injection of step t's own change of K, J). The
+controller of step t reads x_{t-1} (the site position of the state the last physics step
+started from: the loop's one period of sensing latency) and v_t = J qvel; with K_t, D_t
+its impedance, e_t = x_d,t - x_{t-1}, e_dot_t = xd_dot,t - v_t, m_t = x_d,t - x_d,t-1,
   inj_t   = 1/2 e_t^T (K_t - K_{t-1}) e_t      (exact: V's jump when K changes at fixed e)
   diss_t  = dt e_dot_{t-1}^T D_{t-1} e_dot_{t-1}
-  env_t   = dt F_ext,t-1 . x_dot_t             (the contact force of the interval times the
-                                                displacement x_dot_t dt it produced)
+  env_t   = dt F_ext,t-1 . v_t                 (the contact force of the interval times the
+                                                displacement v_t dt it produced)
   drive_t = m_t . K_{t-1} e_{t-1} + m_{t-1} . D_{t-1} e_dot_{t-1}
 For the floating peg (mass m, J = I, MuJoCo's semi-implicit Euler) the storage H_t =
 1/2 m |v_t|^2 + 1/2 e_t^T K_t e_t then changes over an interval by exactly
-  H_{t+1} - H_t = env + drive - diss + inj (of step t+1) + R_t,
-  R_t = -m/2 |v_{t+1} - v_t|^2 + dt (v_{t+1} - v_t) . D_t e_dot_t + 1/2 De^T K_t De = O(dt^2),
-De = e_{t+1} - e_t (tests/test_energy.py checks the identity on a rollout and bounds R). K
-starts at 0, so the spring's first storage enters as an injection and the running sum of the
-ledger equals H_t - 1/2 m |v_0|^2 - sum R.
+  H_{t+1} - H_t = env + drive - diss + inj (all of step t+1) + R_t,
+  R_t = dt F_c,t . Dv - m/2 |Dv|^2 + 1/2 De^T K_t De = O(dt^2),  Dv = v_{t+1} - v_t,
+De = e_{t+1} - e_t, F_c,t the force of Eq. 3 (the first term is the sensing latency's).
+tests/test_energy.py checks the identity on a rollout and bounds |R_t| <= dt |F_c| |Dv| +
+m/2 |Dv|^2 + k_max/2 |De|^2. K starts at 0, so the spring's first storage enters as an
+injection and the running sum of the ledger equals H_t - 1/2 m |v_0|^2 - sum R.
 
 The energy tank (Ferraguti et al. 2013 style, traced ``Params`` fields): the stiffness
 change of a step is paid from a tank E_tank; if a change would inject more than
