@@ -35,7 +35,13 @@ def group(rows: Sequence[dict]) -> dict:
           "ci95": [lo, hi], "errors": sum(r["outcome"] == "error" for r in rows),
           "timeouts": sum(r["outcome"] == "timeout" for r in rows),
           "f_avg_mean": dist([float(r["f_avg"]) for r in rows])["mean"],
-          "ct_mean": dist([float(r["ct"]) for r in rows])["mean"]}
+          "ct_mean": dist([float(r["ct"]) for r in rows])["mean"],
+          **{f"{k}_mean": dist([float(r.get(k, "nan")) for r in rows])["mean"]
+             for k in ENERGY_KEYS}}
+
+
+ENERGY_KEYS = ("f_peak", "e_injected", "nonpassive_share", "limited_share")
+"""Also averaged by ``group`` where the rows have them (the passivity observer, issue 18)."""
 
 
 def replay_command(csv_path: Path | str, index: int) -> str:
@@ -104,9 +110,11 @@ def summary_markdown(s: dict, max_failures: int = 50) -> str:
   for name, groups in s["marginals"].items():
     lines += ["", f"## by {name}", ""]
     lines += markdown_table(
-        (name, "n", "success [95 % CI]", "errors", "timeouts", "mean F_avg (N)", "mean CT (s)"),
+        (name, "n", "success [95 % CI]", "errors", "timeouts", "mean F_avg (N)", "mean CT (s)",
+         "mean injected (mJ)", "tank-limited steps"),
         [(g["value"] if isinstance(g["value"], str) else f"{g['value']:g}", g["n"],
-          rate_text(g), g["errors"], g["timeouts"], num(g["f_avg_mean"]), num(g["ct_mean"]))
+          rate_text(g), g["errors"], g["timeouts"], num(g["f_avg_mean"]), num(g["ct_mean"]),
+          num(1e3 * g["e_injected_mean"]), num(g["limited_share_mean"], "{:.2%}"))
          for g in groups])
   fails = s["failures"]
   lines += ["", f"## failures ({len(fails)})", ""]
