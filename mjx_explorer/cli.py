@@ -94,6 +94,10 @@ def load_params_file(path: str) -> dict[str, float]:
     data = data.get("params", data)
   if not isinstance(data, dict):
     raise UserError(f"{path}: params: expected a table")
+  if "params" in data and len(data) > 1:  # a config's other tables would be ignored
+    other = next(k for k in data if k != "params")
+    raise UserError(f"{path}: {other}: unknown key (a params file is one flat table of "
+                    "parameters, or a [params] table alone)")
   return config_lib.param_values(data, path, "")  # numbers, a known profile (config.py)
 
 
@@ -139,22 +143,21 @@ BATCH_LATERAL, BATCH_HEADING = 0.008, 6.0
 """Start perturbations of ``--batch`` > 1: lateral offset +-8 mm, heading +-6 deg."""
 
 
+RUN_FLAGS: config_lib.Schema = {
+    "duration": config_lib.Field("num", None, positive=True, unit="s"),
+    "seed": config_lib.Field("int", 0, lo=0), "batch": config_lib.Field("int", 1, lo=1),
+    "noise": config_lib.Field("num", None, nonneg=True, unit="N m")}
+"""The numeric flags of ``run`` (``config.check_flags``; contact flags: ``contact.check``)."""
+
+
 def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
   """The flags of ``run`` that need no maze: durations finite and positive, seed and batch
   in range, --maze a valid spec form, --out a folder (one line naming the flag)."""
-  if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-    raise UserError(f"--duration {args.duration:g}: must be a finite time > 0 s (leave it out "
-                    "for the default: 3 CT*, at least 30 s)")
-  if args.seed < 0:
-    raise UserError(f"--seed {args.seed}: must be >= 0")
-  if args.batch < 1:
-    raise UserError(f"--batch {args.batch}: must be >= 1")
+  config_lib.check_flags(args, RUN_FLAGS)
   config_lib.check_memory(args.batch * n_profiles, LANE_BYTES, "--batch", str(args.batch),
                           "instances (--batch x profiles)")
   if args.maze.startswith("gen:") and not args.maze[4:].isdigit():
     raise UserError(f"--maze {args.maze}: expected gen:<seed>, a seed >= 0 (e.g. gen:7)")
-  if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
-    raise UserError(f"--noise {args.noise:g}: must be a finite std >= 0 N m")
   config_lib.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
 
 
@@ -330,7 +333,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     print("no plot: --no-plot", file=sys.stderr)
   else:
     written += paper_plots.write_trajectory_plot(
-        out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
+        out / "trajectory.png", inst.geometry(), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
         np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
