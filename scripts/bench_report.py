@@ -220,12 +220,19 @@ def jsonable(x: Any) -> Any:
 
 
 def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict],
-           prof: dict | None, write: Path | None, label: str | None) -> None:
+           prof: dict | None, write: Path | None, label: str | None,
+           sizes: Sequence[dict] = ()) -> None:
   """Prints the tables and, with ``write``, updates the run's sections of that file."""
+  import bench_window  # noqa: PLC0415 (it imports this module)
   gpu = env["platform"] != "cpu"
   if rows:
     print()
     print(table(rows, gpu))
+    print()
+    print(bench_window.window_table(rows))
+  if sizes:
+    print()
+    print(bench_window.size_table(sizes))
   if prof is not None:
     print()
     print(profile_table(prof))
@@ -233,7 +240,13 @@ def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict
     return
   blocks = []
   if rows:
-    blocks.append((f"{label} / {run.robot}", f"{label}: {run.robot}", table(rows, gpu)))
+    body = table(rows, gpu)
+    if bench_window.window_table(rows):
+      body += "\n\n" + bench_window.window_table(rows)
+    blocks.append((f"{label} / {run.robot}", f"{label}: {run.robot}", body))
+  if sizes:
+    blocks.append((f"{label} / {run.robot} / maze size",
+                   f"{label}: {run.robot}, cost against maze size", bench_window.size_table(sizes)))
   if prof is not None:
     blocks.append((f"{label} / {run.robot} / profile",
                    f"{label}: {run.robot}, where the explorer's time goes",
@@ -254,5 +267,5 @@ def rerender(args: argparse.Namespace) -> int:
   run = argparse.Namespace(**data["args"])
   BUSY_SAMPLES[:] = data.get("busy_before_rounds", [])
   report(run, data["environment"], data["command"], data["rows"], data["profile"],
-         args.write, args.label or run.label)
+         args.write, args.label or run.label, data.get("sizes", []))
   return 0

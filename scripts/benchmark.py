@@ -47,7 +47,6 @@ import functools
 import json
 import os
 import shlex
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -59,8 +58,10 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+import bench_c
 import bench_measure
 import bench_report
+import bench_window
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout
 from mjx_explorer.planning import fsm as planner_lib
@@ -98,9 +99,10 @@ class Scene:
   """Model, per-maze worlds and initial states of one scene config (built once)."""
 
   def __init__(self, robot: str, wall_geom: str, mazes: Sequence[str], steps: int,
-               perturb: bool, planner: str = "paper"):
+               perturb: bool, planner: str = "paper", window: int = 0, window_every: int = 20):
     insts = instances(mazes, perturb)
-    self.scene = instances_lib.scene_for(insts, robot=robot, wall_geom=wall_geom)
+    self.scene = instances_lib.scene_for(insts, robot=robot, wall_geom=wall_geom,
+                                         window=window, window_every=window_every)
     # One block of exactly `steps`: the while_loop runs once; the time limit never fires.
     self.cfg = rollout.RolloutConfig(scene=self.scene, duration=3600.0, trace_every=0,
                                      block=steps, planner=planner)
@@ -151,69 +153,61 @@ def check_explorer(sc: Scene, state0: rollout.State, result: rollout.Result) -> 
           "bounce_steps": int(mode_steps[planner_lib.BOUNCE])}
 
 
-def bench_one(sc: Scene, batch: int, repeats: int) -> dict:
-  """Bare and explorer at one batch size, side by side (interleaved timing)."""
+def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None) -> dict:
+  """Bare and explorer at one batch size, side by side (interleaved timing); with ``win``
+  (the same instances in a windowed scene) the windowed explorer in the same rounds."""
   worlds, state = sc.batch(batch)
-  bare, expl = bench_measure.measure(
-      [(bare_program(sc.steps), (sc.model, worlds, state.d)),
-       (explorer_program(sc.cfg, sc.steps), (sc.model, worlds, sc.params, state))],
-      batch * sc.steps, repeats)
+  programs = [(bare_program(sc.steps), (sc.model, worlds, state.d)),
+              (explorer_program(sc.cfg, sc.steps), (sc.model, worlds, sc.params, state))]
+  if win is not None:
+    w_worlds, w_state = win.batch(batch)
+    programs.append((explorer_program(win.cfg, win.steps),
+                     (win.model, w_worlds, win.params, w_state)))
+  bare, expl, *windowed = bench_measure.measure(programs, batch * sc.steps, repeats)
   del bare["out"]
   check = check_explorer(sc, state, expl.pop("out"))
   if check["steps_min"] != sc.steps or check["done"]:
     print(f"WARNING: explorer did not run {sc.steps} live steps on every instance: {check}",
           file=sys.stderr)
-  return {"robot": sc.scene.robot, "wall_geom": sc.scene.wall_geom,
-          "n_walls": sc.scene.n_walls, "batch": batch, "steps": sc.steps,
-          "bare": bare, "explorer": expl,
-          "ratio": expl["env_steps_per_s"] / bare["env_steps_per_s"],
-          "ratio_cpu_time": expl["env_steps_per_cpu_s"] / bare["env_steps_per_cpu_s"],
-          "check": check}
+  row = {"robot": sc.scene.robot, "wall_geom": sc.scene.wall_geom,
+         "n_walls": sc.scene.n_walls, "batch": batch, "steps": sc.steps,
+         "bare": bare, "explorer": expl,
+         "ratio": expl["env_steps_per_s"] / bare["env_steps_per_s"],
+         "ratio_cpu_time": expl["env_steps_per_cpu_s"] / bare["env_steps_per_cpu_s"],
+         "check": check}
+  if win is not None:
+    out = windowed[0].pop("out")
+    check_w = check_explorer(win, w_state, out)
+    check_w["overflow"] = int(np.asarray(out.state.window.overflow).sum())
+    if check_w["steps_min"] != sc.steps or check_w["done"] or check_w["overflow"]:
+      print(f"WARNING: windowed explorer: {check_w}", file=sys.stderr)
+    row.update(windowed=windowed[0], window=win.scene.window,
+               window_every=win.scene.window_every, check_window=check_w,
+               ratio_window=windowed[0]["env_steps_per_s"] / bare["env_steps_per_s"])
+  return row
 
 
-def mujoco_c(sc: Scene, mazes: Sequence[str], batch: int, steps: int, repeats: int,
-             nthread: int) -> dict:
-  """(c): MuJoCo C, ``mujoco.rollout`` on ``nthread`` threads, the same scene and batch.
-
-  Open loop with each instance's constant gravity-compensation command (no controller: the
-  cheapest thing C can do, so the comparison favours C); one C model per maze (the maze is
-  compiled in), cycled over the batch like the MJX instances.
-  """
-  from mujoco import rollout as c_rollout  # noqa: PLC0415 (optional at import)
-  insts = instances(mazes, False)
-  worlds = [jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), sc.worlds)
-            for i in range(len(insts))]
-  models = [scene_lib.c_model(sc.scene, w) for w in worlds]
-  for mc in models:
-    mc.opt.timestep = sc.cfg.dt
-  states, ctrls = [], []
-  for mc, w in zip(models, worlds):
-    d = mujoco.MjData(mc)
-    d.qpos[:] = w.qpos0
-    d.ctrl[:w.ctrl0.shape[0]] = w.ctrl0
-    mujoco.mj_forward(mc, d)
-    st = np.empty(mujoco.mj_stateSize(mc, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-    mujoco.mj_getState(mc, d, st, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    states.append(st)
-    ctrls.append(d.ctrl.copy())
-  idx = np.arange(batch) % len(models)
-  model_b = [models[i] for i in idx]
-  state_b = np.stack([states[i] for i in idx])
-  ctrl_b = np.stack([ctrls[i] for i in idx])[:, None, :]
-  datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
-  out_state = np.empty((batch, steps, state_b.shape[1]))
-  def call():
-    c_rollout.rollout(model_b, datas, state_b, ctrl_b, nstep=steps, state=out_state,
-                      persistent_pool=True)
-  call()  # warm-up (thread pool)
-  times = []
-  for _ in range(repeats):
-    t0 = time.perf_counter()
-    call()
-    times.append(time.perf_counter() - t0)
-  median = statistics.median(times)
-  return {"batch": batch, "steps": steps, "nthread": nthread, "times_s": times,
-          "env_steps_per_s": batch * steps / median}
+def sizes(args: argparse.Namespace) -> list[dict]:
+  """The cost-versus-maze-size rows: maze 1 cut to ~``--maze-sizes`` walls, full scene and
+  windowed, at one batch (``--size-batch``)."""
+  import tempfile  # noqa: PLC0415
+  out = []
+  with tempfile.TemporaryDirectory() as folder:
+    for target in args.maze_sizes:
+      path, n = bench_window.size_maze(target, Path(folder))
+      geom = args.wall_geom[0]
+      full = Scene(args.robot, geom, [str(path)], args.steps, False, args.planner)
+      win = Scene(args.robot, geom, [str(path)], args.steps, False, args.planner,
+                  args.window or 8, args.window_every)
+      r = bench_one(full, args.size_batch, args.repeats, win)
+      r.update(maze_walls=n, target_walls=target)
+      out.append(r)
+      print(f"  size {n:>4} walls, batch {args.size_batch}: bare "
+            f"{bench_report.rate(r['bare']['env_steps_per_s'])}, explorer "
+            f"{bench_report.rate(r['explorer']['env_steps_per_s'])}, windowed "
+            f"{bench_report.rate(r['windowed']['env_steps_per_s'])}, overflow "
+            f"{r['check_window']['overflow']}", flush=True)
+  return out
 
 
 # ----------------------------------------------------------------------------- profile
@@ -354,6 +348,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                  help="also time MuJoCo C (mujoco.rollout) on this many threads (-1: all cores)")
   p.add_argument("--mujoco-c-max-batch", type=int, default=4096,
                  help="time MuJoCo C only at batch sizes up to this")
+  p.add_argument("--window", type=int, default=8,
+                 help="also time the windowed explorer with this many wall slots (0: don't)")
+  p.add_argument("--window-every", type=int, default=20,
+                 help="refresh period of the window, control steps")
+  p.add_argument("--maze-sizes", type=_ints, default=[],
+                 help="cost-versus-maze-size rows: maze 1 cut to about these wall counts "
+                      "(e.g. 10,40,160,640), full scene and windowed")
+  p.add_argument("--size-batch", type=int, default=64, help="batch of the maze-size rows")
   p.add_argument("--from-json", type=Path, default=None,
                  help="measure nothing: print (and --write) the tables of an earlier --json")
   args = p.parse_args(argv)
@@ -389,6 +391,8 @@ def main(argv: Sequence[str] | None = None) -> int:
       continue
     t0 = time.perf_counter()
     sc = Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner)
+    win = (Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner,
+                 args.window, args.window_every) if args.window else None)
     travel = args.steps * sc.cfg.dt * float(sc.params.v_explore)
     if travel >= 0.5 * sc.shortest:
       print(f"WARNING: {args.steps} steps travel {travel:.3f} m, close to the shortest maze "
@@ -396,12 +400,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{geom}: scene with {sc.scene.n_walls} wall slots, {len(args.mazes)} mazes "
           f"(setup {time.perf_counter() - t0:.1f} s)", flush=True)
     for batch in ([] if args.profile_only else args.batch):
-      r = bench_one(sc, batch, args.repeats)
+      r = bench_one(sc, batch, args.repeats, win)
       if args.mujoco_c and batch <= args.mujoco_c_max_batch:
         # C's throughput saturates once every thread has a few dozen instances: larger
         # batches would only lengthen the run.
         nthread = os.cpu_count() if args.mujoco_c < 0 else args.mujoco_c
-        r["mujoco_c"] = mujoco_c(sc, args.mazes, batch, args.steps, args.repeats, nthread)
+        r["mujoco_c"] = bench_c.mujoco_c(sc, instances(args.mazes, False), batch, args.steps,
+                                         args.repeats, nthread)
       rows.append(r)
       print(f"  batch {batch:>6}: bare {bench_report.rate(r['bare']['env_steps_per_s'])} "
             f"(compile {r['bare']['compile_s']:.1f} s), explorer "
@@ -409,18 +414,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{r['explorer']['compile_s']:.1f} s), ratio {r['ratio']:.2f}, "
             f"check {r['check']}"
             + (f", MuJoCo C {bench_report.rate(r['mujoco_c']['env_steps_per_s'])}" if "mujoco_c" in r
-               else ""), flush=True)
+               else "")
+            + (f", windowed {bench_report.rate(r['windowed']['env_steps_per_s'])} "
+               f"({r['ratio_window']:.2f} x bare)" if "windowed" in r else ""), flush=True)
     if args.profile and geom == profile_geom:
       pb = args.profile_batch or max(args.batch)
       print(f"  profile at batch {pb}:", flush=True)
       prof = profile(sc, pb, args.repeats)
-  bench_report.report(args, env, command, rows, prof, args.write, args.label)
+  size_rows = sizes(args) if args.maze_sizes else []
+  bench_report.report(args, env, command, rows, prof, args.write, args.label, size_rows)
   if args.json is not None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(bench_report.jsonable(
         {"environment": env, "command": command, "busy_before_rounds": bench_report.BUSY_SAMPLES, "args": {
             k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
-         "rows": rows, "profile": prof}), indent=1) + "\n")
+         "rows": rows, "profile": prof, "sizes": size_rows}), indent=1) + "\n")
     print(f"wrote {args.json}")
   return 0
 
