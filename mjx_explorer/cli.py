@@ -90,14 +90,14 @@ def load_params_file(path: str) -> dict[str, float]:
       raise UserError(f"{path}: {str(err).splitlines()[0]}") from None
   else:
     data = read_toml(path)
-  if isinstance(data, dict):
-    data = data.get("params", data)
+  if isinstance(data, dict) and "params" in data:
+    if len(data) > 1:  # a config's other tables would be ignored
+      other = next(k for k in data if k != "params")
+      raise UserError(f"{path}: {other}: unknown key (a params file is one flat table of "
+                      "parameters, or a [params] table alone)")
+    data = data["params"]
   if not isinstance(data, dict):
     raise UserError(f"{path}: params: expected a table")
-  if "params" in data and len(data) > 1:  # a config's other tables would be ignored
-    other = next(k for k in data if k != "params")
-    raise UserError(f"{path}: {other}: unknown key (a params file is one flat table of "
-                    "parameters, or a [params] table alone)")
   return config_lib.param_values(data, path, "")  # numbers, a known profile (config.py)
 
 
@@ -333,7 +333,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     print("no plot: --no-plot", file=sys.stderr)
   else:
     written += paper_plots.write_trajectory_plot(
-        out / "trajectory.png", inst.geometry(), trace,
+        out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
         np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)

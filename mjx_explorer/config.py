@@ -104,13 +104,23 @@ GEN_ANY = "gen:*"
 
 
 def error(source: str, field: str, msg: str) -> UserError:
-  """The one-line user error ``<source>: <field>: <msg>``."""
-  return UserError(f"{source}: {field}: {msg}")
+  """The one-line user error ``<source>: <field>: <msg>`` (``<field>: <msg>`` where the
+  field is its own source: a command-line flag, ``source=""``)."""
+  return UserError(f"{source}: {field}: {msg}" if source else f"{field}: {msg}")
 
 
 def is_num(v: Any) -> bool:
   """A finite int or float (not a bool)."""
   return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_flags(args: Any, schema: Schema) -> None:
+  """Command-line flags through the schema: each given (not None) ``args.<key>`` as
+  ``value`` of its ``Field``; the message names the flag (``--solref-timeconst``)."""
+  for key, f in schema.items():
+    v = getattr(args, key)
+    if v is not None:
+      value(v, f, "", "--" + key.replace("_", "-"))
 
 
 def check(data: Any, schema: Schema, source: str, prefix: str = "") -> dict[str, Any]:

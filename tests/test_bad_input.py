@@ -98,10 +98,10 @@ CASES = [
     ("tune_generator_bad_type",
      {"t.toml": TUNE.format(train="generator = { n_segments = 4 }")},
      ["tune", "{dir}/t.toml"], "train.generator.n_segments: must be a range"),
-    ("duration_negative", {}, ["run", "--robot", "peg", "--duration", "-5"], "--duration -5"),
-    ("duration_zero", {}, ["run", "--robot", "peg", "--duration", "0"], "--duration 0"),
-    ("duration_inf", {}, ["run", "--robot", "peg", "--duration", "inf"], "--duration inf"),
-    ("duration_nan", {}, ["run", "--robot", "peg", "--duration", "nan"], "--duration nan"),
+    ("duration_negative", {}, ["run", "--robot", "peg", "--duration", "-5"], "--duration: must be > 0, got -5"),
+    ("duration_zero", {}, ["run", "--robot", "peg", "--duration", "0"], "--duration: must be > 0, got 0"),
+    ("duration_inf", {}, ["run", "--robot", "peg", "--duration", "inf"], "--duration: must be a number, got inf"),
+    ("duration_nan", {}, ["run", "--robot", "peg", "--duration", "nan"], "--duration: must be a number, got nan"),
     ("sweep_duration_zero", {"s.toml": sweep(duration="0.0")}, ["sweep", "{dir}/s.toml"],
      "duration: must be > 0"),
     ("sweep_duration_inf", {"s.toml": sweep(duration="inf")}, ["sweep", "{dir}/s.toml"],
@@ -126,7 +126,11 @@ CASES = [
     ("maze_gen_negative", {}, ["run", "--maze", "gen:-5"], "--maze gen:-5"),
     ("sweep_maze_gen_negative", {"s.toml": sweep(maze="gen:-5")}, ["sweep", "{dir}/s.toml"],
      "world.mazes[0]: 'gen:-5'"),
-    ("seed_negative", {}, ["run", "--seed", "-1"], "--seed -1: must be >= 0"),
+    ("seed_negative", {}, ["run", "--seed", "-1"], "--seed: must be >= 0, got -1"),
+    ("batch_zero", {}, ["run", "--batch", "0"], "--batch: must be >= 1, got 0"),
+    ("noise_negative", {}, ["run", "--noise", "-0.1"], "--noise: must be >= 0, got -0.1"),
+    ("params_file_with_other_tables", {"p.toml": "instances = 4\n[params]\nk_max = 900.0\n"},
+     ["run", "--robot", "peg", "--params", "{dir}/p.toml"], "p.toml: instances: unknown key"),
     ("seed_not_int", {}, ["run", "--seed", "x"], "argument --seed: invalid int value"),
     ("set_inf", {}, ["run", "--set", "k_max=inf"], "--set k_max"),
     ("set_not_number", {}, ["run", "--set", "k_max=abc"], "--set k_max: 'abc' is not a number"),
@@ -169,6 +173,12 @@ def _listing(folder: Path) -> dict[str, bytes]:
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, monkeypatch, capsys, files,
                                                       argv, field):
   monkeypatch.chdir(tmp_path)  # default out folders (runs/<maze>) would land here
+  from mjx_explorer.study import runner, tune
+
+  def no_compute(*args, **kwargs):
+    raise AssertionError("bad input reached the simulation")
+  monkeypatch.setattr(runner.Runner, "run", no_compute)
+  monkeypatch.setattr(tune, "run", no_compute)
   for name, text in files.items():
     data = text if isinstance(text, bytes) else text.replace("{dir}", str(tmp_path)).replace(
         "{out}", str(tmp_path / "out")).encode()

@@ -145,6 +145,8 @@ def scene_config(config: SweepConfig, planned):
     raise config_lib.UserError(f"{config.source}: world.mazes: {err}") from None
 
 
+PLAN_NOTE = 20000
+"""Sweeps of more instances say that they are planning (and for about how long) first."""
 MAX_START_CHECKS = 64
 """Mazes whose extreme starts ``check_starts`` builds before a sweep writes anything."""
 
@@ -205,6 +207,9 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
   """
   out = Path(out or config.out)
   config_lib.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
+  if not quiet and config.instances > PLAN_NOTE:  # ~0.5 ms each on one core
+    print(f"sweep {config.name}: planning {config.instances} instances (about "
+          f"{config.instances * 5e-4:.0f} s)", file=sys.stderr)
   planned = plan(config)
   scene = scene_config(config, planned)
   primary = sharding.is_primary()  # on several hosts only process 0 touches the files
