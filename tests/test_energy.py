@@ -216,3 +216,28 @@ def test_single_step_numpy_oracle():
 def test_bad_tank_params_are_one_line(bad, msg):
   with pytest.raises(params.ParamsError, match=msg.replace("(", r"\(").replace(")", r"\)")):
     params.make("self-tuning", **bad)
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["run", "--robot", "peg", "--set", "tank_min=-1"], "--set tank_min: must be >= 0"),
+    (["run", "--robot", "peg", "--set", "tank=1", "--set", "tank_init=0.5"],
+     "--set tank_init: 0.5 > tank_max 0.1"),
+])
+def test_cli_refuses_bad_tank_params_in_one_line(argv, field, capsys, tmp_path):
+  from mjx_explorer import cli
+  assert cli.main(argv + ["--out", str(tmp_path / "out")]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and field in err[0], err
+  assert not (tmp_path / "out").exists()
+
+
+def test_sweep_grid_over_tank_fields_is_checked_per_cell(tmp_path, capsys):
+  from mjx_explorer import cli
+  from pathlib import Path
+  text = (Path(__file__).resolve().parents[1] / "examples" / "tank_cpu.toml").read_text()
+  bad = tmp_path / "bad.toml"
+  bad.write_text(text.replace("tank_share = [0.5, 0.0]", "tank_min = [0.0, 0.2]"))
+  assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "out")]) == 2
+  err = capsys.readouterr().err.strip().splitlines()
+  assert len(err) == 1 and "grid.tank_min" in err[0] and "tank_min: 0.2 > tank_init" in err[0]
+  assert not (tmp_path / "out").exists()
