@@ -20,6 +20,7 @@ from mjx_explorer import config as config_lib
 from mjx_explorer.config import UserError
 from mjx_explorer.study import calibrate as cal
 from mjx_explorer.study import configs as configs_lib
+from mjx_explorer.study import integrity
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import stats
@@ -44,10 +45,13 @@ def _prepare(config: cal.CalibrateConfig, out: Path) -> None:
     if old.get("config_hash") != config.hash:
       raise UserError(f"{config.source}: {out}: holds a calibration of another config "
                       f"(hash {str(old.get('config_hash'))[:12]}); use another out folder")
+    results_lib.check_inputs(man, old)  # the maze and scene files, the versions (issue 15)
     return
   results_lib.write_atomic(man, json.dumps({"format": "mjx-explorer-calibrate/1",
                                             "config": config.to_dict(),
-                                            "config_hash": config.hash}, indent=1) + "\n")
+                                            "config_hash": config.hash,
+                                            "inputs": integrity.inputs(config.to_dict())},
+                                           indent=1) + "\n")
 
 
 def _best_u(config: cal.CalibrateConfig, hist, before_round: int) -> np.ndarray | None:
