@@ -1,4 +1,4 @@
-"""Resume integrity of a sweep folder (issue 15): the manifest's content hashes of every maze
+"""Resume integrity of a sweep (and calibration) folder (issue 15): the manifest's content hashes of every maze
 file and the package version; a resume with any of them changed is refused in one line naming
 what changed, and a sweep whose start fails writes nothing.
 
@@ -65,7 +65,7 @@ def test_resume_after_editing_a_maze_file_is_refused(tmp_path, capsys):
   code, err = _cli(config, capsys, "--out", str(out))
   assert code == 2, err
   assert err.count("\n") == 1 and "Traceback" not in err, err
-  assert str(maze) in err and "changed since the sweep started" in err, err
+  assert str(maze) in err and "changed since the study in this folder started" in err, err
   assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
@@ -109,7 +109,7 @@ def test_replay_after_editing_a_maze_file_is_refused(tmp_path, capsys):
   code = cli.main(["run", "--replay", f"{out / 'results.csv'}:0", "--quiet"])
   err = capsys.readouterr().err
   assert code == 2 and err.count("\n") == 1, err
-  assert str(maze) in err and "changed since the sweep started" in err, err
+  assert str(maze) in err and "changed since the study in this folder started" in err, err
 
 
 def test_manifest_from_before_input_hashes_resumes_with_a_note(tmp_path, capsys):
@@ -137,3 +137,17 @@ def test_any_file_a_config_names_is_hashed_and_checked(tmp_path):
   assert integrity.changed(old, integrity.inputs(config)).startswith(f"inputs.files.{scene}:")
   scene.unlink()
   assert "the file is gone" in integrity.changed(old, integrity.inputs(config))
+
+
+def test_calibration_resume_after_editing_its_maze_is_refused(tmp_path):
+  from mjx_explorer import config as config_lib
+  from mjx_explorer.study import calibrate, calibrate_run
+  maze, _, out = _setup(tmp_path)
+  data = config_lib.read_toml(Path(__file__).parents[1] / "examples" / "calibrate_cpu.toml")
+  data.update(maze=str(maze), out=str(out))
+  config = calibrate.parse(data, "cal.toml")
+  calibrate_run._prepare(config, out)
+  calibrate_run._prepare(config, out)  # unchanged: accepted
+  maze.write_text(maze.read_text().replace("line = 0.20", "line = 0.21"))
+  with pytest.raises(config_lib.UserError, match="changed since the study in this folder"):
+    calibrate_run._prepare(config, out)

@@ -76,14 +76,14 @@ def changed(old: Mapping, new: Mapping) -> str | None:
   for spec in sorted(set(old_files) | set(new_files)):
     if spec not in new_files:
       path = input_file(spec)
-      return (f"inputs.files.{spec}: the file is gone (it was hashed when the sweep started)"
-              if path is None else f"inputs.files.{spec}: not hashed when the sweep started")
+      return (f"inputs.files.{spec}: the file is gone (it was hashed when the study started)"
+              if path is None else f"inputs.files.{spec}: not hashed when the study started")
     if old_files.get(spec) != new_files[spec]:
       was = str(old_files.get(spec))[:12]
-      return (f"inputs.files.{spec}: {input_file(spec)} changed since the sweep started "
-              f"(sha256 {was} != {new_files[spec][:12]})")
+      return (f"inputs.files.{spec}: {input_file(spec)} changed since the study in this "
+              f"folder started (sha256 {was} != {new_files[spec][:12]})")
   for name, v in new["versions"].items():
     if name in old.get("versions", {}) and old["versions"][name] != v:
-      return (f"inputs.versions.{name}: the sweep started with {name} "
+      return (f"inputs.versions.{name}: the study started with {name} "
               f"{old['versions'][name]}, this is {v}")
   return None
