@@ -1,25 +1,27 @@
-"""Main-effect sensitivity table of the calibration factors (issue 16, docs/CALIBRATION.md).
+"""Main-effect table of a randomised sensitivity sweep (issue 16, docs/CALIBRATION.md).
 
-Runs every sweep config of examples/sensitivity/ (one factor at two levels, the rest
-nominal; nominal.toml is the shared baseline) in ONE process, so the one compiled program
-(same scene, duration and chunk) serves them all, then writes the table: per factor, level
-and profile, maze-1 success with its Wilson 95 % interval, F_avg, dx_max, CT and ED.
-Each sweep resumes where it stopped (``study.sweep``), so a killed run loses one chunk.
+examples/sensitivity_cpu.toml draws every factor of every instance uniformly from its
+plausible range. For each factor this script splits the instances at the middle of the
+factor's range (lower / upper half; the other factors vary over their whole ranges in
+both halves, so the difference is the factor's main effect, averaged over the others)
+and tabulates per half and profile: success with its Wilson 95 % interval, aborts, mean
+F_avg and dx_max (all instances) and CT and ED (successes). The last column, the spread,
+is the largest change of a profile's success rate between the halves; factors are
+listed by it, largest first.
 
-  nice -n 10 python scripts/sensitivity.py [--configs examples/sensitivity] \
-      [--out runs/sensitivity] [--table docs/calibration/sensitivity.md]
+  python scripts/sensitivity.py [--results runs/sensitivity_cpu/results.csv] \
+      [--config examples/sensitivity_cpu.toml] [--table docs/calibration/sensitivity.md]
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
-import mjx_explorer  # noqa: F401  (the XLA CPU flag before jax starts)
+import mjx_explorer  # noqa: F401
 from mjx_explorer import params as params_lib
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import results as results_lib
@@ -29,76 +31,71 @@ from mjx_explorer.study import sweep
 PROFILES = tuple(params_lib.PROFILES)
 
 
-def cell_stats(rows: dict[str, np.ndarray], mask: np.ndarray) -> dict:
-  """Success (k, n, Wilson interval) and the means of the metrics over ``mask``."""
+def factors(config) -> dict[str, tuple[float, float]]:
+  """The randomised factors of a sweep config: [random] and the [world] ranges."""
+  out = dict(config.random)
+  for k in configs_lib.WORLD_KEYS:
+    r = getattr(config, k)
+    if r is not None and r[0] < r[1]:
+      out[k] = r
+  return out
+
+
+def profile_mask(rows, profile: str) -> np.ndarray:
+  p = params_lib.PROFILES[profile]
+  return (rows["k_max"] == p["k_max"]) & (rows["k_min"] == p["k_min"])
+
+
+def cell(rows, mask) -> dict:
   ok = rows["outcome"][mask] == "success"
   k, n = int(ok.sum()), int(mask.sum())
   lo, hi = stats.wilson(k, n)
-  mean = lambda name, sel=None: float(np.nanmean(rows[name][mask][sel])) if (
-      sel is None or sel.any()) else float("nan")
-  return {"k": k, "n": n, "lo": lo, "hi": hi, "f_avg": mean("f_avg"), "dx_max": mean("dx_max"),
-          "ct": mean("ct", ok), "ed": mean("ed", ok),
-          "errors": int((rows["outcome"][mask] == "error").sum())}
+  mean = lambda m, sel: float(np.nanmean(rows[m][mask][sel])) if sel.any() else float("nan")
+  every = np.ones(n, bool)
+  return {"k": k, "n": n, "lo": lo, "hi": hi, "aborts": int((rows["outcome"][mask] == "error").sum()),
+          "f_avg": mean("f_avg", every), "dx_max": mean("dx_max", every),
+          "ct": mean("ct", ok), "ed": mean("ed", ok)}
 
 
-def factor_of(config: configs_lib.SweepConfig) -> str | None:
-  names = [k for k, _ in config.grid if k != "profile"]
-  return names[0] if names else None
+def table(rows, facs: dict[str, tuple[float, float]]) -> list[tuple[str, float, list]]:
+  out = []
+  for name, (lo, hi) in facs.items():
+    mid = 0.5 * (lo + hi)
+    halves = []
+    for label, sel in ((f"{lo:g}-{mid:.3g}", rows[name] < mid), (f"{mid:.3g}-{hi:g}", rows[name] >= mid)):
+      halves.append((label, {p: cell(rows, sel & profile_mask(rows, p)) for p in PROFILES}))
+    rate = lambda c: c["k"] / c["n"] if c["n"] else float("nan")
+    spread = max(abs(rate(halves[1][1][p]) - rate(halves[0][1][p])) for p in PROFILES)
+    out.append((name, spread, halves))
+  return sorted(out, key=lambda t: -t[1])
 
 
-def table(out: Path, configs: list[configs_lib.SweepConfig]) -> list[dict]:
-  """One record per (factor, level, profile) from the sweeps' results.csv."""
-  records = []
-  for config in configs:
-    rows = results_lib.read_table(out / config.name / "results.csv")
-    factor = factor_of(config)
-    levels = dict(config.grid).get(factor, ("nominal",)) if factor else ("nominal",)
-    for level in levels:
-      for profile in PROFILES:
-        mask = rows["k_min"] == params_lib.PROFILES[profile]["k_min"]
-        mask &= rows["k_max"] == params_lib.PROFILES[profile]["k_max"]
-        if factor:
-          mask &= np.isclose(rows[factor], float(level))
-        records.append({"factor": factor or "nominal", "level": level, "profile": profile,
-                        **cell_stats(rows, mask)})
-  return records
-
-
-def markdown(records: list[dict]) -> str:
+def markdown(rows, entries) -> str:
   f = lambda v, d: "-" if not np.isfinite(v) else f"{v:.{d}f}"
-  head = ("| factor | level | profile | success [95 % CI] | aborts | F_avg (N) | dx_max (m) | "
-          "CT (s) | ED (m) |\n|---|---|---|---|---|---|---|---|---|\n")
-  lines = [f"| {r['factor']} | {r['level']:g} | {r['profile']} | {r['k']}/{r['n']} "
-           f"[{r['lo']:.2f}, {r['hi']:.2f}] | {r['errors']} | {f(r['f_avg'], 1)} | "
-           f"{f(r['dx_max'], 3)} | {f(r['ct'], 1)} | {f(r['ed'], 2)} |"
-           if r["factor"] != "nominal" else
-           f"| nominal | - | {r['profile']} | {r['k']}/{r['n']} [{r['lo']:.2f}, {r['hi']:.2f}] | "
-           f"{r['errors']} | {f(r['f_avg'], 1)} | {f(r['dx_max'], 3)} | {f(r['ct'], 1)} | "
-           f"{f(r['ed'], 2)} |" for r in records]
-  return head + "\n".join(lines) + "\n"
+  lines = ["| factor | half | profile | success [95 % CI] | aborts | F_avg (N) | dx_max (m) | "
+           "CT (s) | ED (m) | spread |", "|---|---|---|---|---|---|---|---|---|---|"]
+  for name, spread, halves in entries:
+    for label, cells in halves:
+      for p in PROFILES:
+        c = cells[p]
+        lines.append(f"| {name} | {label} | {p} | {c['k']}/{c['n']} [{c['lo']:.2f}, {c['hi']:.2f}] "
+                     f"| {c['aborts']} | {f(c['f_avg'], 1)} | {f(c['dx_max'], 3)} | {f(c['ct'], 1)} "
+                     f"| {f(c['ed'], 2)} | {spread:.2f} |")
+  total = {p: cell(rows, profile_mask(rows, p)) for p in PROFILES}
+  lines += ["", "All instances: " + "; ".join(
+      f"{p} {c['k']}/{c['n']} [{c['lo']:.2f}, {c['hi']:.2f}]" for p, c in total.items())]
+  return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
   ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  ap.add_argument("--configs", default="examples/sensitivity")
-  ap.add_argument("--out", default="runs/sensitivity")
+  ap.add_argument("--config", default="examples/sensitivity_cpu.toml")
+  ap.add_argument("--results", default="runs/sensitivity_cpu/results.csv")
   ap.add_argument("--table", default="docs/calibration/sensitivity.md")
-  ap.add_argument("--only", nargs="*", help="config stems to run (default all)")
-  ap.add_argument("--no-run", action="store_true", help="only write the table")
   args = ap.parse_args(argv)
-  paths = sorted(Path(args.configs).glob("*.toml"), key=lambda p: (p.stem != "nominal", p.stem))
-  if args.only:
-    paths = [p for p in paths if p.stem in args.only]
-  configs = [sweep.load_config(p) for p in paths]  # every config checked before any compute
-  out = Path(args.out)
-  for config in configs if not args.no_run else ():
-    t0 = time.perf_counter()
-    res = sweep.run(config, out / config.name, quiet=True)
-    print(f"{config.name}: {'done' if res.complete else 'incomplete'} in "
-          f"{time.perf_counter() - t0:.0f} s (programs {res.programs})", file=sys.stderr,
-          flush=True)
-  done = [c for c in configs if (out / c.name / "results.csv").exists()]
-  text = markdown(table(out, done))
+  config = sweep.load_config(args.config)
+  rows = results_lib.read_table(Path(args.results))
+  text = markdown(rows, table(rows, factors(config)))
   Path(args.table).parent.mkdir(parents=True, exist_ok=True)
   Path(args.table).write_text(text, encoding="utf-8")
   print(text)

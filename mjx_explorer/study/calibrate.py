@@ -64,7 +64,7 @@ SCHEMA: config_lib.Schema = {
     "starts": Field("int", 8, lo=1), "candidates": Field("int", 16, lo=1),
     "rounds": Field("int", 1, lo=1), "refine": Field("num", 0.35, positive=True),
     "batch": Field("int", 1, lo=1),
-    "lateral": Field("range", (-0.008, 0.008)), "heading": Field("range", (-6.0, 6.0)),
+    "lateral": Field("range", (-0.006, 0.006)), "heading": Field("range", (-6.0, 6.0)),
     "scene": Field("str", None, what="a scene preset path", nonempty=True),
     "scene_out": Field("str", None, what="a file path", nonempty=True),
     "out": Field("str", None, what="a folder path", nonempty=True),
