@@ -20,6 +20,11 @@ CLEARANCE = 0.002
 START_TOLERANCE = 0.001
 """m: how far the peg may start inside a wall (the +-8 mm starts of the studies touch the
 walls of a 45 mm channel by 0.5 mm)."""
+MIN_WALL_HEIGHT = 0.01
+"""m: walls lower than this pass under the peg's body (its bottom rides 2 mm above the floor,
+``scene.PEG_CLEARANCE``): the peg would slide over them and out of the maze."""
+MIN_WALL_THICKNESS = 0.002
+"""m: thinner walls are not a rigid constraint for the 1 kHz contact solver."""
 MAX_WALLS = 400
 """Walls one maze may have (the shipped mazes need at most 40): the scene holds one geom slot
 per wall for every instance, so a tiny ``arc_step`` costs memory and compile time."""
@@ -35,6 +40,16 @@ def channel_problem(channel_width: float) -> str | None:
   if not channel_width >= least:
     return (f"must be >= {least:g} m (the {PEG_DIAMETER * 1e3:g} mm peg plus "
             f"{CLEARANCE * 1e3:g} mm clearance), got {channel_width:g}")
+  return None
+
+
+def wall_problem(thickness: float, height: float) -> tuple[str, str] | None:
+  """(field, why) of walls too thin or too low to hold the peg in the channel, or None."""
+  if not thickness >= MIN_WALL_THICKNESS:
+    return "wall_thickness", f"must be >= {MIN_WALL_THICKNESS:g} m, got {thickness:g}"
+  if not height >= MIN_WALL_HEIGHT:
+    return "wall_height", (f"must be >= {MIN_WALL_HEIGHT:g} m (lower walls pass under the "
+                           f"peg), got {height:g}")
   return None
 
 

@@ -396,9 +396,8 @@ def validate(maze: Maze) -> Geometry:
   """
   problem = limits.channel_problem(maze.channel_width)
   _check(problem is None, maze.source, "channel_width", problem or "")
-  _check(maze.wall_thickness > 0 and maze.wall_height > 0, maze.source, "wall_thickness",
-         f"wall_thickness and wall_height must be > 0, got {maze.wall_thickness:g}, "
-         f"{maze.wall_height:g}")
+  field, problem = limits.wall_problem(maze.wall_thickness, maze.wall_height) or ("", None)
+  _check(problem is None, maze.source, field, problem or "")
   n = limits.pieces([s.turn for s in maze.segments if s.kind == "arc"], maze.arc_step,
                     sum(s.kind == "line" for s in maze.segments))
   _check(n <= limits.MAX_PIECES, maze.source, "arc_step", f"{maze.arc_step:g} deg makes {n} "
