@@ -69,6 +69,10 @@ CASES = [
     # --- inputs that ran and misled (exit 0 before)
     ("sweep_lateral_outside_channel", {"s.toml": sweep(lateral="[-0.05, 0.05]")},
      ["sweep", "{dir}/s.toml"], "world.lateral: l_corner: a start 0.05 m off"),
+    ("sweep_lateral_outside_a_family_channel",
+     {"s.toml": sweep(lateral="[-0.008, 0.008]").replace(
+         "[world]\n", "[world]\nchannel_width = [0.035, 0.05]\n")},
+     ["sweep", "{dir}/s.toml"], "world.lateral: l_corner: a start 0.008 m off"),
     ("tune_lateral_outside_channel", {"t.toml": TUNE.format(train="lateral = [0.0, 0.03]")},
      ["tune", "{dir}/t.toml"], "train.lateral"),
     ("maze_channel_narrower_than_peg",

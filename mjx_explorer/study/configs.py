@@ -189,12 +189,14 @@ def _generator_width(generator: Mapping) -> float:
                              inspect.signature(catalog.generate).parameters["channel_width"].default))
 
 
-def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {}) -> None:
+def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {},
+                 widths=()) -> None:
   """Every start offset in ``lateral`` (m) keeps the peg in each maze's channel
-  (``limits.start_problem``); generated mazes have the generator's channel width."""
+  (``limits.start_problem``); generated mazes have the generator's channel width, and
+  ``widths`` (a maze family's channel widths, m) replace every maze's own."""
   for spec in specs:
-    width = (_generator_width(generator) if spec.startswith("gen:") else
-             catalog.geometry(spec).channel_width)
+    width = (min(widths) if widths else _generator_width(generator) if spec.startswith("gen:")
+             else catalog.geometry(spec).channel_width)
     problem = limits.start_problem(width, lateral)
     if problem:
       raise error(source, field, f"{spec}: {problem}")
@@ -250,7 +252,9 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
   check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
   world = c["world"]
-  check_starts(world["mazes"], world["lateral"], source, "world.lateral")
+  check_starts(world["mazes"], world["lateral"], source, "world.lateral",
+               widths=list(world["channel_width"] or ()) + list(
+                   dict(world_grid).get("channel_width", ())))
   for k in WORLD_KEYS:
     for v in world[k] or ():
       check_world_value(k, v, source, f"world.{k}")
