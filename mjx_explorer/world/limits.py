@@ -17,9 +17,11 @@ PEG_DIAMETER = 0.030
 """m: the paper's peg (Kato et al. 2022, Sec. IV: 30 mm); ``robot.PEG_RADIUS`` is half of it."""
 CLEARANCE = 0.002
 """m: the smallest free width a channel must leave beside the peg (both sides together)."""
-START_TOLERANCE = 0.001
-"""m: how far the peg may start inside a wall (the +-8 mm starts of the studies touch the
-walls of a 45 mm channel by 0.5 mm)."""
+START_TOLERANCE = 0.002
+"""m: how far the peg may start inside a wall, a few times the contact's penetration under
+load: the contact pushes it back into the channel (the +-8 mm starts of the studies touch the
+walls of a 45 mm channel by 0.5 mm, the tuning tests' +-4 mm those of a 35 mm one by 1.5 mm);
+farther, the start is not in the maze."""
 MIN_WALL_HEIGHT = 0.01
 """m: walls lower than this pass under the peg's body (its bottom rides 2 mm above the floor,
 ``scene.PEG_CLEARANCE``): the peg would slide over them and out of the maze."""
