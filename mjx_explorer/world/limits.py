@@ -27,9 +27,11 @@ MIN_WALL_HEIGHT = 0.01
 ``scene.PEG_CLEARANCE``): the peg would slide over them and out of the maze."""
 MIN_WALL_THICKNESS = 0.002
 """m: thinner walls are not a rigid constraint for the 1 kHz contact solver."""
-MAX_WALLS = 400
-"""Walls one maze may have (the shipped mazes need at most 40): the scene holds one geom slot
-per wall for every instance, so a tiny ``arc_step`` costs memory and compile time."""
+MAX_WALLS = 1024
+"""Walls one maze may have (the shipped mazes need at most 40; long mazes for the wall window
+of issue 17 about 640): it bounds the time and memory of ``validate`` (pieces x walls
+distances) and of a full scene (one geom slot per wall and instance), so that a tiny
+``arc_step`` fails in one line instead of running for minutes."""
 MAX_CLUTTER = 32
 """Screws one maze may have (scene slots of every instance, like the walls)."""
 MAX_PIECES = (MAX_WALLS - 1) // 2
