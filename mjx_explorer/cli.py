@@ -341,25 +341,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def summarize_rows(rows: list[dict], f_abort: float | None = None) -> dict:
-  """Statistics over instances: success rate (Wilson 95 %) and means of the metrics."""
-  from mjx_explorer.study import stats
+  """``viz.table.summary_row``: success rate (Wilson 95 %) and means over instances."""
   from mjx_explorer.viz import table as table_lib
-  n = len(rows)
-  k = sum(r["outcome"] == "success" for r in rows)
-  lo, hi = stats.wilson(k, n)
-  e = sum(r["outcome"] == "error" for r in rows)
-  t = sum(r["outcome"] == "timeout" for r in rows)
-  out = {"outcome": f"{k}/{n} success [95 % CI {lo:.2f}, {hi:.2f}]"
-         + (f", {e} {table_lib.outcome_label('error', f_abort)}" if e else "")
-         + (f", {t} timeout" if t else "")}
-  for key in ("ct", "ed", "f_avg", "f_avg_true", "f_peak", "dx_max", "n_bounces", "t_bounce"):
-    vals = np.array([r[key] for r in rows], float)
-    vals = vals[np.isfinite(vals)]
-    out[key] = float(vals.mean()) if vals.size else float("nan")
-  out["n_bounces"] = round(out["n_bounces"], 1) if math.isfinite(out["n_bounces"]) else 0
-  out["errors"] = sum(r["outcome"] == "error" for r in rows)
-  out["timeouts"] = sum(r["outcome"] == "timeout" for r in rows)
-  return out
+  return table_lib.summary_row(rows, f_abort)
 
 
 # ----------------------------------------------------------------------------- main
@@ -383,24 +367,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _config_epilog(command: str) -> str:
-  """The fields of a sweep or tune config with their defaults, and the examples to start from."""
-  from mjx_explorer import config as config_lib
-  from mjx_explorer.study import configs
-  if command == "calibrate":
-    from mjx_explorer.study import calibrate
-    return ("Start from examples/calibrate_cpu.toml (docs/CALIBRATION.md). Fields of the "
-            "config (TOML), with their defaults:\n  " + "\n  ".join(
-                config_lib.describe(calibrate.SCHEMA)))
-  schema = {"sweep": configs.SWEEP, "tune": configs.TUNE}[command]
-  examples = sorted(p.name for p in (Path(__file__).resolve().parents[1] / "examples").glob(
-      "*.toml") if ("tune" in p.name) == (command == "tune") and "calibrate" not in p.name)
-  params = ", ".join(params_lib.FIELDS)
-  return ("Start from a file in examples/ (" + ", ".join(examples) + "; each says what it "
-          "runs and how long). Fields of the config (TOML), with their defaults:\n  "
-          + "\n  ".join(config_lib.describe(schema))
-          + f"\nParams fields of [params], [grid], [random]"
-          + (", [tune]" if command == "tune" else "") + f": {params} (and profile = "
-          + " | ".join(params_lib.PROFILES) + ").")
+  from mjx_explorer.study import config_help  # lazy: the schemas import jax
+  return config_help.epilog(command)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import itertools
 import json
 from pathlib import Path
@@ -20,9 +19,9 @@ from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
+from mjx_explorer.study import input_limits
 from mjx_explorer.world import catalog
 from mjx_explorer.world import contact as contact_lib
-from mjx_explorer.world import limits
 
 ROBOTS = ("panda", "peg")
 PLANNERS = ("paper", "robust", "switch")
@@ -33,8 +32,7 @@ WORLD_KEYS = contact_lib.KEYS + ("channel_width", "arc_scale")
 the contact keywords of ``scene.make_world``, then the maze family of ``catalog.family``)."""
 CONTACT_KEYS = WORLD_KEYS  # the former name (it held the contact keys only)
 GEN_ANY = config_lib.GEN_ANY
-GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
-                       if k not in ("seed", "max_tries"))
+GENERATOR_KEYS = input_limits.GENERATOR_KEYS
 """Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
 
 _RANGE0 = Field("range", (0.0, 0.0))
@@ -184,59 +182,6 @@ def check_planner(planner: str, fixed: Mapping, grid: Mapping, source: str,
                         planner, robot)
 
 
-def _generator_width(generator: Mapping) -> float:
-  return float(generator.get("channel_width",
-                             inspect.signature(catalog.generate).parameters["channel_width"].default))
-
-
-def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {},
-                 widths=()) -> None:
-  """Every start offset in ``lateral`` (m) keeps the peg in each maze's channel
-  (``limits.start_problem``); generated mazes have the generator's channel width, and
-  ``widths`` (a maze family's channel widths, m) replace every maze's own."""
-  for spec in specs:
-    width = (min(widths) if widths else _generator_width(generator) if spec.startswith("gen:")
-             else catalog.geometry(spec).channel_width)
-    problem = limits.start_problem(width, lateral)
-    if problem:
-      raise error(source, field, f"{spec}: {problem}")
-
-
-def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
-  """The ``generator`` options of ``catalog.generate``, typed by its defaults and held to the
-  physical limits (a channel the peg fits, positive sizes, bounded walls)."""
-  sig = inspect.signature(catalog.generate).parameters
-  out = {}
-  for k, v in table.items():
-    f = f"{field}.{k}"
-    if k not in GENERATOR_KEYS:
-      raise error(source, f, f"unknown option (expected {', '.join(GENERATOR_KEYS)})")
-    default = sig[k].default
-    if isinstance(default, tuple):
-      lo, hi = config_lib.check_range(v, source, f, positive=True)
-      if isinstance(default[0], int) and not (float(lo).is_integer() and float(hi).is_integer()):
-        raise error(source, f, f"must be a range of integers, got {v!r}")
-      out[k] = (int(lo), int(hi)) if isinstance(default[0], int) else (lo, hi)
-      continue
-    if k == "max_walls":
-      out[k] = config_lib.value(v, Field("int", lo=1), source, f)
-      if out[k] > limits.MAX_WALLS:
-        raise error(source, f, f"must be <= {limits.MAX_WALLS}, got {out[k]}")
-      continue
-    x = config_lib.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
-                                  nonneg=k == "corner_prob"), source, f)
-    walls = limits.wall_problem(x if k == "wall_thickness" else 1.0,
-                                x if k == "wall_height" else 1.0)
-    problem = (limits.channel_problem(x) if k == "channel_width" else
-               walls[1] if walls else
-               f"must be in [0, 1], got {x:g}" if k == "corner_prob" and x > 1 else
-               f"must be in (0, 135] deg, got {x:g}" if k == "corner_turn" and x > 135 else None)
-    if problem:
-      raise error(source, f, problem)
-    out[k] = x
-  return out
-
-
 def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``config.UserError``."""
   c = config_lib.check(data, SWEEP, source)
@@ -252,7 +197,7 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
   check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
   world = c["world"]
-  check_starts(world["mazes"], world["lateral"], source, "world.lateral",
+  input_limits.check_starts(world["mazes"], world["lateral"], source, "world.lateral",
                widths=list(world["channel_width"] or ()) + list(
                    dict(world_grid).get("channel_width", ())))
   for k in WORLD_KEYS:
@@ -408,10 +353,10 @@ def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
     raise error(source, key, "no mazes: give mazes = [...] and/or n_generated > 0")
   config_lib.check_memory((len(t["mazes"]) + t["n_generated"]) * t["starts"],
                           config_lib.PLANNED_BYTES, source, f"{key}.starts", "instances")
-  options = check_generator(t["generator"], source, f"{key}.generator")
+  options = input_limits.check_generator(t["generator"], source, f"{key}.generator")
   gen = tuple(sorted(options.items()))
   specs = list(t["mazes"]) + (["gen:0"] if t["n_generated"] else [])
-  check_starts(specs, t["lateral"], source, f"{key}.lateral", options)
+  input_limits.check_starts(specs, t["lateral"], source, f"{key}.lateral", options)
   seed = default_seed if t["seed"] is None else t["seed"]
   return MazeSet(t["mazes"], t["n_generated"], seed, gen, t["starts"], t["lateral"],
                  t["heading"])

@@ -12,6 +12,10 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping, Sequence
 
+import numpy as np
+
+from mjx_explorer.study import stats
+
 COLUMNS = (
     # key, header, format, legend
     ("outcome", "outcome", "{}", "success: crossed the exit line; abort (F N): the sensed force "
@@ -56,6 +60,27 @@ def run_table(rows: Sequence[tuple[str, Mapping[str, Any], float | None]]) -> st
     lines.append(" | ".join(cells))
   legend = "; ".join(f"{h}: {text}" for _, h, _, text in COLUMNS)
   return "\n".join(lines) + f"\nlegend: {legend}; -: none (no success, no value)."
+
+
+def summary_row(rows: Sequence[Mapping[str, Any]], f_abort: float | None = None) -> dict:
+  """A row of ``run_table`` over instances: the outcome as the success rate (Wilson 95 %) and
+  the aborts and timeouts, then the means of the metrics over the finite values."""
+  n = len(rows)
+  k = sum(r["outcome"] == "success" for r in rows)
+  lo, hi = stats.wilson(k, n)
+  e = sum(r["outcome"] == "error" for r in rows)
+  t = sum(r["outcome"] == "timeout" for r in rows)
+  out = {"outcome": f"{k}/{n} success [95 % CI {lo:.2f}, {hi:.2f}]"
+         + (f", {e} {outcome_label('error', f_abort)}" if e else "")
+         + (f", {t} timeout" if t else "")}
+  for key in ("ct", "ed", "f_avg", "f_avg_true", "f_peak", "dx_max", "n_bounces", "t_bounce"):
+    vals = np.array([r[key] for r in rows], float)
+    vals = vals[np.isfinite(vals)]
+    out[key] = float(vals.mean()) if vals.size else float("nan")
+  out["n_bounces"] = round(out["n_bounces"], 1) if math.isfinite(out["n_bounces"]) else 0
+  out["errors"] = sum(r["outcome"] == "error" for r in rows)
+  out["timeouts"] = sum(r["outcome"] == "timeout" for r in rows)
+  return out
 
 
 def strict(value: Any) -> Any:

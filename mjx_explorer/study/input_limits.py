@@ -1,0 +1,72 @@
+"""The physical limits of a study's inputs (``world.limits``) applied to its config tables:
+starts inside every maze's channel, and the options of the maze generator typed by
+``catalog.generate``'s defaults and held to the limits. Failures are one line
+``<source>: <field>: <problem>`` (``config.UserError``).
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any, Mapping
+
+from mjx_explorer import config as config_lib
+from mjx_explorer.config import Field, Range, error
+from mjx_explorer.world import catalog
+from mjx_explorer.world import limits
+
+GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
+                       if k not in ("seed", "max_tries"))
+"""Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
+
+
+def _generator_width(generator: Mapping) -> float:
+  return float(generator.get("channel_width",
+                             inspect.signature(catalog.generate).parameters["channel_width"].default))
+
+
+def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {},
+                 widths=()) -> None:
+  """Every start offset in ``lateral`` (m) keeps the peg in each maze's channel
+  (``limits.start_problem``); generated mazes have the generator's channel width, and
+  ``widths`` (a maze family's channel widths, m) replace every maze's own."""
+  for spec in specs:
+    width = (min(widths) if widths else _generator_width(generator) if spec.startswith("gen:")
+             else catalog.geometry(spec).channel_width)
+    problem = limits.start_problem(width, lateral)
+    if problem:
+      raise error(source, field, f"{spec}: {problem}")
+
+
+def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
+  """The ``generator`` options of ``catalog.generate``, typed by its defaults and held to the
+  physical limits (a channel the peg fits, positive sizes, bounded walls)."""
+  sig = inspect.signature(catalog.generate).parameters
+  out = {}
+  for k, v in table.items():
+    f = f"{field}.{k}"
+    if k not in GENERATOR_KEYS:
+      raise error(source, f, f"unknown option (expected {', '.join(GENERATOR_KEYS)})")
+    default = sig[k].default
+    if isinstance(default, tuple):
+      lo, hi = config_lib.check_range(v, source, f, positive=True)
+      if isinstance(default[0], int) and not (float(lo).is_integer() and float(hi).is_integer()):
+        raise error(source, f, f"must be a range of integers, got {v!r}")
+      out[k] = (int(lo), int(hi)) if isinstance(default[0], int) else (lo, hi)
+      continue
+    if k == "max_walls":
+      out[k] = config_lib.value(v, Field("int", lo=1), source, f)
+      if out[k] > limits.MAX_WALLS:
+        raise error(source, f, f"must be <= {limits.MAX_WALLS}, got {out[k]}")
+      continue
+    x = config_lib.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
+                                  nonneg=k == "corner_prob"), source, f)
+    walls = limits.wall_problem(x if k == "wall_thickness" else 1.0,
+                                x if k == "wall_height" else 1.0)
+    problem = (limits.channel_problem(x) if k == "channel_width" else
+               walls[1] if walls else
+               f"must be in [0, 1], got {x:g}" if k == "corner_prob" and x > 1 else
+               f"must be in (0, 135] deg, got {x:g}" if k == "corner_turn" and x > 135 else None)
+    if problem:
+      raise error(source, f, problem)
+    out[k] = x
+  return out
