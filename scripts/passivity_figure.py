@@ -1,9 +1,10 @@
 """Tank energy and contact-port power over a maze-1 run (docs/PASSIVITY.md, issue 18).
 
 The floating peg, self-tuning profile, paper planner, one start, three lanes in one batch:
-the paper's unit (tank 0: the tank only observed), the default tank (tank 1) and a fixed
-budget (tank 1, tank_share 0: tank_init - tank_min = 40 mJ per episode). Writes the figure
-and a JSON of the lanes' metrics.
+the paper's unit (tank 0: the tank only observed; the default tank and a fixed 40 mJ budget
+never limit on this run, docs/PASSIVITY.md), a 5 mJ tank that starts empty and is refilled
+by half the dissipation, and an empty tank (tank_max 0: K may only change in ways that
+inject nothing). Writes the figure and a JSON of the lanes' metrics.
 
   python scripts/passivity_figure.py [--duration 60] [--out docs/figures/passivity_maze1.png]
 """
@@ -25,8 +26,10 @@ from mjx_explorer.study import summary
 from mjx_explorer.viz import paper as paper_plots
 from mjx_explorer.world import scene
 
-LANES = (("tank 0 (paper, observed)", {}), ("tank 1 (default)", {"tank": 1.0}),
-         ("tank 1, tank_share 0 (40 mJ budget)", {"tank": 1.0, "tank_share": 0.0}))
+STRICT = {"tank": 1.0, "tank_init": 0.0, "tank_min": 0.0, "tank_max": 0.005}
+LANES = (("tank 0 (paper; the default tank never limits here)", {}),
+         ("tank 1, 5 mJ tank (init 0, refill 0.5 diss)", STRICT),
+         ("tank 1, empty tank (tank_max 0)", {**STRICT, "tank_max": 0.0}))
 EVERY = 10
 
 
@@ -66,7 +69,6 @@ def main() -> None:
     ax[2].plot(t, 1e3 * tr["injected"][:, j][live], lw=1.2, label=f"injected, {label}")
   ax[2].plot(tr["t"][:, 0], 1e3 * tr["wanted"][:, 0], "k:", lw=1.0,
              label="injection the unit asks for (tank 0)")
-  ax[0].axhline(1e3 * float(ps[1].tank_min), color="grey", ls="--", lw=0.8)
   ax[0].set_ylabel("tank energy (mJ)")
   ax[0].set_title(f"{args.maze}, floating peg, self-tuning: the energy tank (issue 18)")
   ax[1].set_ylabel("port power F_ext . v (mW)")

@@ -103,7 +103,7 @@ def test_energy_balance_holds_up_to_the_bounded_discretisation_term(run):
     sum_r = np.concatenate([[0.0], np.cumsum(r)])
     scale = e_acc.dissipated[-1] + np.abs(e_acc.port).max() + np.abs(e_acc.drive).max()
     # float32 running sums over 1500 steps: a rounding tolerance of 1e-4 of the magnitudes.
-    np.testing.assert_allclose(h, ledger + sum_r, rtol=0, atol=1e-4 * scale + 1e-9)
+    np.testing.assert_allclose(h - h[0], ledger + sum_r, rtol=0, atol=1e-4 * scale + 1e-9)
     assert abs(sum_r[-1]) <= 0.02 * e_acc.dissipated[-1]
     assert e_acc.dissipated[-1] > 0 and np.abs(e_acc.port).max() > 1e-4  # it touched the wall
 
@@ -149,7 +149,7 @@ def test_tank_never_goes_below_its_minimum(run):
     x_des = np.concatenate([tr["x_des"][:, lane], np.full((len(tank), 1), z0[lane])], axis=1)
     e = x_des - tr["x"][:, lane]
     k = tr["k"][:, lane]
-    k_prev = np.concatenate([np.zeros((1, 3, 3)), k[:-1]])
+    k_prev = np.concatenate([k[:1], k[:-1]])  # the first step's K is the unit's own
     inj = 0.5 * np.einsum("ti,tij,tj->t", e, k - k_prev, e)
     diss = np.diff(np.concatenate([[0.0], energy_sums(tr, lane).dissipated]))
     level, lows = float(p.tank_init), []
@@ -241,3 +241,20 @@ def test_sweep_grid_over_tank_fields_is_checked_per_cell(tmp_path, capsys):
   err = capsys.readouterr().err.strip().splitlines()
   assert len(err) == 1 and "grid.tank_min" in err[0] and "tank_min: 0.2 > tank_init" in err[0]
   assert not (tmp_path / "out").exists()
+
+
+def test_first_step_takes_the_units_stiffness_even_from_an_empty_tank():
+  """The spring's initial storage is set-up, not injection: an empty tank (tank_max 0) still
+  gives the robot Eq. 11's K at t = 0 (it then only blocks changes that inject)."""
+  p = params.make("self-tuning", tank=1.0, tank_init=0.0, tank_min=0.0, tank_max=0.0)
+  u = impedance.initial_basis(jnp.array([1.0, 0.0]))
+  k_new, d = impedance.stiffness_damping(u, p.k_max, p.k_min, p.zeta)
+  e = jnp.array([0.001, 0.002, 0.0])
+  k, new, led = energy.step(energy.init(), p, k_new, d, e, jnp.zeros(3), jnp.zeros(3),
+                            jnp.zeros(3), jnp.zeros(3), 0.001, True)
+  np.testing.assert_array_equal(np.asarray(k), np.asarray(k_new))
+  assert float(led.inj) == 0.0 and float(new.tank) == 0.0 and not bool(led.limited)
+  k2, _, led2 = energy.step(new, p, 2.0 * k_new, d, e, jnp.zeros(3), jnp.zeros(3),
+                            jnp.zeros(3), jnp.zeros(3), 0.001, False)
+  np.testing.assert_allclose(np.asarray(k2), np.asarray(k_new), rtol=1e-6)  # blocked
+  assert bool(led2.limited) and float(led2.inj) == 0.0

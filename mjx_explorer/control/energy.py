@@ -30,8 +30,8 @@ For the floating peg (mass m, J = I, MuJoCo's semi-implicit Euler) the storage H
   R_t = dt F_c,t . Dv - m/2 |Dv|^2 + 1/2 De^T K_t De = O(dt^2),  Dv = v_{t+1} - v_t,
 De = e_{t+1} - e_t, F_c,t the force of Eq. 3 (the first term is the sensing latency's).
 tests/test_energy.py checks the identity on a rollout and bounds |R_t| <= dt |F_c| |Dv| +
-m/2 |Dv|^2 + k_max/2 |De|^2. K starts at 0, so the spring's first storage enters as an
-injection and the running sum of the ledger equals H_t - 1/2 m |v_0|^2 - sum R.
+m/2 |Dv|^2 + k_max/2 |De|^2. The first step takes the unit's K as it is (its initial
+storage is set-up, not injection), so the running sum of the ledger equals H_t - H_0 - sum R.
 
 The energy tank (Ferraguti et al. 2013 style, traced ``Params`` fields): the stiffness
 change of a step is paid from a tank E_tank; if a change would inject more than
@@ -59,8 +59,8 @@ class EnergyState:
   """Per-instance energy memory of the self-tuning unit.
 
   Attributes:
-    k: (3, 3) stiffness of the last step, N/m (zeros before the first: the spring's initial
-      storage then enters the ledger as an injection).
+    k: (3, 3) stiffness of the last step, N/m (unused before the first step, whose K is the
+      unit's own).
     f_spring: (3,) spring force K e of the last step, N.
     damp_work: m_t . D_t e_dot_t of the last step, J. diss: its dissipation, J (both enter
       the next step's ledger, with the interval they act in).
@@ -149,11 +149,14 @@ def step(state: EnergyState, params: params_lib.Params, k_new: jax.Array, d: jax
     ``k_new`` itself (selected, not recomputed).
   """
   level = jnp.where(first, params.tank_init, state.tank)
-  inj_wanted = injection(k_new, state.k, e)
+  # The first step's K is the unit's own: the spring's initial storage is set-up, not
+  # injection (an empty tank could otherwise never give the robot a stiffness).
+  k_prev = jnp.where(first, k_new, state.k)
+  inj_wanted = injection(k_new, k_prev, e)
   s = tank_scale(inj_wanted, level, params.tank_min)
   on = params.tank > 0.5
   limited = on & (s < 1.0)
-  k_lim = state.k + s * (k_new - state.k)
+  k_lim = k_prev + s * (k_new - k_prev)
   k = jnp.where(limited, k_lim, k_new)
   inj = jnp.where(limited, s * inj_wanted, inj_wanted)
   # Paying first, then the refill by the last interval's dissipation; the floor only absorbs
