@@ -100,8 +100,11 @@ def summary_markdown(s: dict, max_failures: int = 50) -> str:
   """The summary as Markdown (what summary.md holds and the CLI prints)."""
   o = s["overall"]
   lines = [f"# Sweep {s['name']}", "",
-           f"success {rate_text(o)} (Wilson 95 %); errors {o['errors']}, timeouts "
-           f"{o['timeouts']}", ""]
+           f"success {rate_text(o)} (Wilson 95 %); aborts {o['errors']}, timeouts "
+           f"{o['timeouts']}", "",
+           "success: the peg crossed the exit line; abort (outcome \"error\" in results.csv): "
+           "the sensed force exceeded f_abort (60 N by default), the FSM's safety stop; "
+           "timeout: neither within the duration.", ""]
   lines += markdown_table(
       ("metric", "n", "mean", "median", "p10", "p90"),
       [(label, d["n"], *(num(d[k]) for k in ("mean", "median", "p10", "p90")))
@@ -110,7 +113,7 @@ def summary_markdown(s: dict, max_failures: int = 50) -> str:
   for name, groups in s["marginals"].items():
     lines += ["", f"## by {name}", ""]
     lines += markdown_table(
-        (name, "n", "success [95 % CI]", "errors", "timeouts", "mean F_avg (N)", "mean CT (s)",
+        (name, "n", "success [95 % CI]", "aborts", "timeouts", "mean F_avg (N)", "mean CT (s)",
          "mean injected (mJ)", "tank-limited steps"),
         [(g["value"] if isinstance(g["value"], str) else f"{g['value']:g}", g["n"],
           rate_text(g), g["errors"], g["timeouts"], num(g["f_avg_mean"]), num(g["ct_mean"]),
@@ -120,7 +123,7 @@ def summary_markdown(s: dict, max_failures: int = 50) -> str:
   lines += ["", f"## failures ({len(fails)})", ""]
   if fails:
     lines += markdown_table(("index", "maze", "outcome", "params"), [
-        (f["index"], f["maze"], f["outcome"], ", ".join(
+        (f["index"], f["maze"], "abort" if f["outcome"] == "error" else f["outcome"], ", ".join(
             f"{k}={v}" if isinstance(v, str) else f"{k}={v:.4g}" for k, v in f["params"].items()))
         for f in fails[:max_failures]])
     if len(fails) > max_failures:
