@@ -20,8 +20,8 @@ GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
 
 
 def _generator_width(generator: Mapping) -> float:
-  return float(generator.get("channel_width",
-                             inspect.signature(catalog.generate).parameters["channel_width"].default))
+  default = inspect.signature(catalog.generate).parameters["channel_width"].default
+  return float(generator.get("channel_width", default))
 
 
 def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {},
