@@ -11,11 +11,11 @@ largest passivity-observer deficit (mJ, max over the rows), share of tank-limite
 from __future__ import annotations
 
 import argparse
+import csv
 from itertools import groupby
 
 import numpy as np
 
-from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import stats
 from mjx_explorer.study import summary
 
@@ -56,8 +56,10 @@ def main() -> None:
   ap.add_argument("results")
   ap.add_argument("--by-maze", action="store_true")
   args = ap.parse_args()
-  res, _ = results_lib.read_results(__import__("pathlib").Path(args.results))
-  print(table(res.rows(), args.by_maze))
+  # A plain reader: the tables read any version's columns by name.
+  with open(args.results, newline="", encoding="utf-8") as f:
+    rows = list(csv.DictReader(f))
+  print(table(rows, args.by_maze))
 
 
 if __name__ == "__main__":
