@@ -37,9 +37,9 @@ KEYS = ("outcome", "ct", "f_avg", "f_peak", "e_injected", "nonpassive_share", "l
 
 
 def flipped(rep: replay_lib.Replay, overrides: dict[str, float]):
-  values = tuple((k, overrides.get(k, v)) for k, v in rep.planned.values)
+  values = tuple((k, overrides.get(k, v)) for k, v in rep.planned.params)
   params.validate(params.Params(**dict(values)))
-  return dataclasses.replace(rep.planned, values=values)
+  return dataclasses.replace(rep.planned, params=values)
 
 
 def pairs(spec: list[str]) -> dict[str, float]:
