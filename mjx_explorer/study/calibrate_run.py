@@ -139,7 +139,7 @@ def scene_text(config: cal.CalibrateConfig, hist, i: int, complete: bool) -> str
       (world if n in configs_lib.WORLD_KEYS else params)[n] = float(hist[n][i])
   fit = {"config": config.source, "config_hash": config.hash, "round": int(hist["round"][i]),
          "candidate": int(hist["candidate"][i]), "distance": float(hist["distance"][i]),
-         "p_all": float(hist["p_all"][i]), "starts_per_profile": config.starts,
+         "p_all": float(hist["p_all"][i]), "starts_per_profile": int(config.starts),
          "complete": complete}
   return scenes_lib.to_toml(f"{config.name}", "Fitted by mjx-explorer calibrate to Fig. 6 of "
                             "Kato et al. 2022 (docs/CALIBRATION.md)", world, params, fit)

@@ -138,7 +138,8 @@ def to_toml(name: str, description: str, world: Mapping[str, float],
             params: Mapping[str, float], fit: Mapping[str, Any] | None = None) -> str:
   """The text of a scene preset file (``parse`` reads it back)."""
   q = lambda s: '"' + str(s).replace("\\", "\\\\").replace('"', '\\"') + '"'
-  val = lambda v: q(v) if isinstance(v, str) else repr(float(v))
+  val = lambda v: (q(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool)
+                   else str(v) if isinstance(v, int) else repr(float(v)))
   lines = [f"name = {q(name)}", f"description = {q(description)}", "", "[world]"]
   lines += [f"{k} = {val(v)}" for k, v in world.items()]
   lines += ["", "[params]"] + [f"{k} = {val(v)}" for k, v in params.items()]
