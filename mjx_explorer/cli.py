@@ -146,7 +146,9 @@ BATCH_LATERAL, BATCH_HEADING = 0.008, 6.0
 RUN_FLAGS: config_lib.Schema = {
     "duration": config_lib.Field("num", None, positive=True, unit="s"),
     "seed": config_lib.Field("int", 0, lo=0), "batch": config_lib.Field("int", 1, lo=1),
-    "noise": config_lib.Field("num", None, nonneg=True, unit="N m")}
+    "noise": config_lib.Field("num", None, nonneg=True, unit="N m"),
+    "window": config_lib.Field("int", 0, lo=0, unit="wall slots"),
+    "window_every": config_lib.Field("int", 20, lo=1, unit="control steps")}
 """The numeric flags of ``run`` (``config.check_flags``; contact flags: ``contact.check``)."""
 
 
@@ -234,7 +236,8 @@ def cmd_run(args: argparse.Namespace) -> int:
           args.maze, lateral, heading, seed=args.seed * 100003 + b, **contact), scene))
   v = float(param_sets[0].v_explore)
   duration = default_duration(geometry.length, v) if args.duration is None else args.duration
-  scene_cfg = instances_lib.scene_for(instances, robot=args.robot)
+  scene_cfg = instances_lib.scene_for(instances, robot=args.robot, window=args.window,
+                                      window_every=args.window_every)
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
   cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,
                                   trace_every=20 if traced else 0, planner=args.planner)
@@ -333,7 +336,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     print("no plot: --no-plot", file=sys.stderr)
   else:
     written += paper_plots.write_trajectory_plot(
-        out / "trajectory.png", instances_lib.geometry(inst.maze), trace,
+        out / "trajectory.png", inst.geometry(), trace,
         [f"#{rep.index} {inst.maze} ({before['outcome']})"], [(vals["k_max"], vals["k_min"])],
         np.asarray(met["duration"])[:1])
   print("wrote " + ", ".join(str(w) for w in written), file=sys.stderr)
@@ -406,6 +409,11 @@ def build_parser() -> argparse.ArgumentParser:
                  help="contact solref damping ratio (default 1)")
   p.add_argument("--scene", help="scene preset TOML (scenes/nominal.toml, scenes/calibrated.toml): "
                                  "world and sensing values; the flags, --params and --set win")
+  p.add_argument("--window", type=int, default=0,
+                 help="wall window: K wall slots refilled with the walls nearest the peg "
+                      "(default 0: a slot per wall; docs/BENCHMARKS.md, 'Wall window')")
+  p.add_argument("--window-every", type=int, default=20,
+                 help="refresh period of --window, control steps (default 20)")
   p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")
   p.add_argument("--set", action="append", metavar="NAME=VALUE",
                  help="override a parameter (repeatable); NAME is one of "

@@ -43,6 +43,11 @@ _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
           **{k: Field("range", None, positive=True, absent="the nominal contact")
              for k in CONTACT_KEYS}}
 
+WINDOW: config_lib.Schema = {
+    "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene)"),
+    "window_every": Field("int", 20, lo=1, unit="control steps between refreshes")}
+"""The wall window of the scene (``scene.SceneConfig.window``/``window_every``)."""
+
 SWEEP: config_lib.Schema = {
     "name": Field("str", None, absent="the file's stem"), "seed": Field("int", 0, lo=0),
     "instances": Field("int", REQUIRED, lo=1),
@@ -51,6 +56,7 @@ SWEEP: config_lib.Schema = {
     "duration": Field("num", 60.0, positive=True, unit="s"),
     "planner": Field("choice", "paper", choices=PLANNERS),
     "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
+    **WINDOW,
     "params": Field("table", {}), "grid": Field("table", {}), "random": Field("table", {}),
     "world": Field("table", keys=_WORLD)}
 """The keys of a sweep config (examples/sweep_small.toml)."""
@@ -135,6 +141,8 @@ class SweepConfig:
   solimp_width: Range | None = None
   channel_width: Range | None = None
   arc_scale: Range | None = None
+  window: int = 0
+  window_every: int = 20
 
   @property
   def n_chunks(self) -> int:
@@ -165,7 +173,10 @@ class SweepConfig:
             "chunk": self.chunk, "robot": self.robot, "duration": self.duration,
             "planner": self.planner, "params": dict(self.params),
             "grid": {k: list(v) for k, v in self.grid},
-            "random": {k: list(v) for k, v in self.random}, "world": world}
+            "random": {k: list(v) for k, v in self.random}, "world": world,
+            # only where set: the hash of a full-scene sweep is that of earlier versions
+            **({"window": self.window, "window_every": self.window_every}
+               if self.window else {})}
 
   @property
   def hash(self) -> str:
@@ -211,7 +222,8 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], world["friction"], source,
-      c["planner"], **{k: world[k] for k in WORLD_KEYS[1:]})
+      c["planner"], **{k: world[k] for k in WORLD_KEYS[1:]}, window=c["window"],
+      window_every=c["window_every"])
 
 
 def check_world_value(key: str, v: float, source: str, field: str) -> None:

@@ -48,8 +48,13 @@ def metric_columns() -> tuple[str, ...]:
   return tuple(cols)
 
 
+WINDOW_COLUMNS = ("window_overflow",)
+"""Refreshes of the wall window at which a wall within reach found no slot (0 without a
+window; ``Runner.run`` always returns it, after the metrics)."""
+
+
 def columns() -> tuple[str, ...]:
-  return INSTANCE_COLUMNS + params_lib.FIELDS + metric_columns()
+  return INSTANCE_COLUMNS + params_lib.FIELDS + metric_columns() + WINDOW_COLUMNS
 
 
 def fmt(x: Any) -> str:

@@ -105,8 +105,9 @@ class Runner:
     acc, n_bounces = jax.tree_util.tree_map(lambda x: x[:batch], sharding.gather(
         (state.acc, state.planner.n_bounces)))
     met = metrics_lib.summarize(acc, n_bounces, self.cfg.dt)
-    if state.window is not None:  # the wall window's overflows: reported, never hidden
-      met["window_overflow"] = np.asarray(sharding.gather(state.window.overflow))[:batch]
+    # The wall window's overflows: reported, never hidden (0 without a window).
+    met["window_overflow"] = (np.zeros(batch, np.int32) if state.window is None else
+                              np.asarray(sharding.gather(state.window.overflow))[:batch])
     return met, trace
 
   def run_batch(self, batch: batches_lib.Batch, **options) -> tuple[dict, Any]:
