@@ -20,6 +20,7 @@ import numpy as np
 import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
 from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
+from mjx_explorer import run_args
 from mjx_explorer.config import UserError, _read_text, read_toml
 from mjx_explorer.world import maze as maze_lib
 
@@ -388,43 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
   p.set_defaults(func=cmd_validate)
 
   p = sub.add_parser("run", help="run one maze with the paper's profiles")
-  p.add_argument("--maze", default="maze1", help="shipped maze name, a .toml path, or gen:SEED")
-  p.add_argument("--profile", default="self-tuning", help="high, low, self-tuning or all")
-  p.add_argument("--robot", default="panda", choices=["panda", "peg"])
-  p.add_argument("--planner", default="paper", choices=["paper", "robust"],
-                 help="the paper's literal planner (default) or the robust variant "
-                      "(docs/ROBUSTNESS.md)")
-  p.add_argument("--duration", type=float, default=None,
-                 help="time limit, s (default: 3 x the optimal completion time CT* = path "
-                      "length / v_explore, rounded up to 5 s, at least 30 s: 80 s on maze1)")
-  p.add_argument("--batch", type=int, default=1, help="randomised instances per profile")
-  p.add_argument("--seed", type=int, default=0,
-                 help="seed (>= 0) of the --batch starts and sensor noise (default 0)")
-  p.add_argument("--noise", type=float, default=None, help="joint torque noise std, N m")
-  p.add_argument("--friction", type=float, default=None,
-                 help="sliding friction of every contact pair (default 0.4, PLA on PLA)")
-  p.add_argument("--solref-timeconst", type=float, default=None,
-                 help="contact solref time constant, s (default 0.02; >= 0.002)")
-  p.add_argument("--solref-dampratio", type=float, default=None,
-                 help="contact solref damping ratio (default 1)")
-  p.add_argument("--scene", help="scene preset TOML (scenes/nominal.toml, scenes/calibrated.toml): "
-                                 "world and sensing values; the flags, --params and --set win")
-  p.add_argument("--window", type=int, default=0,
-                 help="wall window: K wall slots refilled with the walls nearest the peg "
-                      "(default 0: a slot per wall; docs/BENCHMARKS.md, 'Wall window')")
-  p.add_argument("--window-every", type=int, default=20,
-                 help="refresh period of --window, control steps (default 20)")
-  p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")
-  p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                 help="override a parameter (repeatable); NAME is one of "
-                      + ", ".join(params_lib.FIELDS) + " (units and meaning: docs, "
-                      "mjx_explorer/params.py)")
-  p.add_argument("--out", help="output folder (default runs/<maze>)")
-  p.add_argument("--no-plot", action="store_true")
-  p.add_argument("--quiet", action="store_true", help="no progress bar")
-  p.add_argument("--replay", metavar="RESULTS.csv:INDEX",
-                 help="rerun one instance of a sweep (its row and sweep.json) with a trace and "
-                      "plot; only --out, --no-plot and --quiet apply")
+  run_args.add(p)
   p.set_defaults(func=cmd_run)
 
   for name, module in (("sweep", "sweep"), ("tune", "tune"), ("calibrate", "calibrate_run")):
