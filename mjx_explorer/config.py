@@ -32,6 +32,18 @@ def _read_text(path: str | Path) -> str:
                     f"offset {err.start})") from None
 
 
+def resumable(call, kept: str):
+  """``call()``, or None after Ctrl-C with one line saying that ``kept`` holds the finished
+  work and the same command resumes (the CLI then exits 130)."""
+  try:
+    return call()
+  except KeyboardInterrupt:
+    import sys  # noqa: PLC0415
+    print(f"\nmjx-explorer: interrupted; {kept}: run the same command to resume",
+          file=sys.stderr)
+    return None
+
+
 def out_folder(path: str | Path, label: str) -> Path:
   """An output folder checked before any compute: not a file, under a writable folder.
 

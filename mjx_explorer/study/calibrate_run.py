@@ -189,11 +189,9 @@ def main(args: argparse.Namespace) -> int:
   if getattr(args, "scene", None):
     data = {**data, "scene": args.scene}  # --scene replaces the config's base scene
   config = cal.parse(data, args.config)
-  try:
-    res = run(config, args.out, quiet=args.quiet)
-  except KeyboardInterrupt:
-    print("\nmjx-explorer: interrupted; finished candidates are in history.csv: run the same "
-          "command to resume", file=sys.stderr)
+  res = config_lib.resumable(lambda: run(config, args.out, quiet=args.quiet),
+                             "finished candidates are in history.csv")
+  if res is None:
     return 130
   out = Path(args.out or config.out)
   if not args.quiet:

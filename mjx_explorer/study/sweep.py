@@ -312,10 +312,8 @@ def main(args: argparse.Namespace) -> int:
   scene = scenes_lib.load(getattr(args, "scene", None))
   config = (load_sweep(args.config) if scene is None else parse_sweep(
       scenes_lib.sweep_data(config_lib.read_toml(args.config), scene), args.config))
-  try:
-    result = run(config, args.out, quiet=args.quiet)
-  except KeyboardInterrupt:
-    print("\nmjx-explorer: interrupted; finished chunks are in results.csv: run the same "
-          "command to resume", file=sys.stderr)
+  result = config_lib.resumable(lambda: run(config, args.out, quiet=args.quiet),
+                                "finished chunks are in results.csv")
+  if result is None:
     return 130
   return 0 if result.complete else 1
