@@ -70,6 +70,53 @@ def table(rows: Sequence[dict], gpu: bool) -> str:
   return "\n".join(lines)
 
 
+def window_table(rows: Sequence[dict]) -> str:
+  """Windowed explorer beside bare full-scene MJX (and MuJoCo C where measured)."""
+  rows = [r for r in rows if "windowed" in r]
+  if not rows:
+    return ""
+  lines = ["Wall window, same instances and batch, measured in the same interleaved rounds: "
+           "the windowed explorer (`SceneConfig(window=K)`, K wall slots refilled every N "
+           "control steps) against the bare MJX step of the full scene (a slot per wall).", "",
+           "| walls | window K / every N | batch | windowed explorer env-steps/s "
+           "| windowed / bare full | windowed / full explorer | windowed / MuJoCo C "
+           "| overflows | windowed compile (s) |",
+           "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+  for r in rows:
+    w = r["windowed"]
+    c = r.get("mujoco_c", {}).get("env_steps_per_s")
+    lines.append(
+        f"| {r['n_walls']} {r['wall_geom']} | {r['window']} / {r['window_every']} "
+        f"| {r['batch']} | {rate(w['env_steps_per_s'])} "
+        f"| {r['ratio_window']:.2f} "
+        f"| {w['env_steps_per_s'] / r['explorer']['env_steps_per_s']:.2f} "
+        f"| {'-' if c is None else format(w['env_steps_per_s'] / c, '.2f')} "
+        f"| {r['check_window']['overflow']} | {w['compile_s']:.1f} |")
+  return "\n".join(lines)
+
+
+def size_table(rows: Sequence[dict]) -> str:
+  """Cost per env-step against the maze's wall count, full scene and windowed."""
+  if not rows:
+    return ""
+  base = rows[0]
+  lines = ["Cost against maze size (maze 1 with finer arc chords, `bench_window.size_maze`), "
+           "one batch, each row timed side by side (bare full scene, full explorer, windowed "
+           "explorer); 'vs first row' is the windowed explorer's time per env-step relative "
+           "to the smallest maze's:", "",
+           "| maze walls | batch | bare full env-steps/s | full explorer env-steps/s "
+           "| windowed explorer env-steps/s | windowed / bare full | windowed / full explorer "
+           "| windowed time per step vs first row | overflows |",
+           "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+  for r in rows:
+    w, e, b = (r[k]["env_steps_per_s"] for k in ("windowed", "explorer", "bare"))
+    lines.append(
+        f"| {r['maze_walls']} | {r['batch']} | {rate(b)} | {rate(e)} "
+        f"| {rate(w)} | {w / b:.2f} | {w / e:.2f} "
+        f"| {base['windowed']['env_steps_per_s'] / w:.2f} | {r['check_window']['overflow']} |")
+  return "\n".join(lines)
+
+
 def _copies(r: dict) -> str:
   c = r.get("history_copies")
   return "-" if c is None else str(c["in_loop"])
@@ -223,16 +270,15 @@ def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict
            prof: dict | None, write: Path | None, label: str | None,
            sizes: Sequence[dict] = ()) -> None:
   """Prints the tables and, with ``write``, updates the run's sections of that file."""
-  import bench_window  # noqa: PLC0415 (it imports this module)
   gpu = env["platform"] != "cpu"
   if rows:
     print()
     print(table(rows, gpu))
     print()
-    print(bench_window.window_table(rows))
+    print(window_table(rows))
   if sizes:
     print()
-    print(bench_window.size_table(sizes))
+    print(size_table(sizes))
   if prof is not None:
     print()
     print(profile_table(prof))
@@ -241,12 +287,12 @@ def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict
   blocks = []
   if rows:
     body = table(rows, gpu)
-    if bench_window.window_table(rows):
-      body += "\n\n" + bench_window.window_table(rows)
+    if window_table(rows):
+      body += "\n\n" + window_table(rows)
     blocks.append((f"{label} / {run.robot}", f"{label}: {run.robot}", body))
   if sizes:
     blocks.append((f"{label} / {run.robot} / maze size",
-                   f"{label}: {run.robot}, cost against maze size", bench_window.size_table(sizes)))
+                   f"{label}: {run.robot}, cost against maze size", size_table(sizes)))
   if prof is not None:
     blocks.append((f"{label} / {run.robot} / profile",
                    f"{label}: {run.robot}, where the explorer's time goes",
