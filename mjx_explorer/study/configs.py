@@ -44,7 +44,8 @@ _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
              for k in CONTACT_KEYS}}
 
 WINDOW: config_lib.Schema = {
-    "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene)"),
+    "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene); "
+                    "experimental, see docs/BENCHMARKS.md"),
     "window_every": Field("int", 20, lo=1, unit="control steps between refreshes")}
 """The wall window of the scene (``scene.SceneConfig.window``/``window_every``)."""
 
