@@ -62,7 +62,8 @@ def load_replay(spec: str) -> Replay:
                                   chunk=int(row["chunk"]))
   s = man["scene"]
   scene = scene_lib.SceneConfig(robot=s["robot"], n_walls=int(s["n_walls"]),
-                                n_clutter=int(s["n_clutter"]))
+                                n_clutter=int(s["n_clutter"]), window=config.window,
+                                window_every=config.window_every)  # a windowed sweep's too
   return Replay(path, index, config, scene, planned, row, man.get("devices"))
 
 
