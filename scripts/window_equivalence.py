@@ -1,14 +1,25 @@
 """The wall window's equivalence sweep: one sweep config run with the full scene and with a
-K-slot window, compared instance by instance.
+K-slot window, compared instance by instance against the full scene's own sensitivity.
 
   python scripts/window_equivalence.py examples/window_equivalence_cpu.toml --out runs/weq
 
-Runs the config twice (``window = 0`` into OUT/full, ``window = K`` into OUT/window; each is
-an ordinary sweep folder, so an interrupted run resumes), then reports per metric the largest
-difference over all instances, the instances whose outcome differs and the overflow count,
-and writes OUT/equivalence.md. Exit status 1 when an outcome differs or a refresh overflowed.
-The tolerances are the ones ``tests/test_window.py`` states (the solver's sums run over other
-slot orders, so trajectories differ by rounding that contact chatter can amplify).
+Runs the config four times, each an ordinary sweep folder (an interrupted run resumes):
+``full`` (window 0), ``window`` (K slots), and ``shift+`` / ``shift-``, the full scene with
+every start moved across the channel by +-``--shift`` (1 um: every lateral offset moves by
+the same amount, since the sweep draws lateral = lo + u (hi - lo) and both ends move).
+
+Why the shifts: with K below the maze's wall count the solver's sums run over fewer contact
+rows, so the two scenes differ by float rounding (with K at least the wall count they are
+bit-identical: tests/test_window.py). Where the peg grazes a wall at |dist| ~ 1e-8 m, such
+rounding switches a contact on or off, and the planner's thresholds can turn that into
+another outcome: the same happens to the full scene under a 1 um shift. An instance whose
+full-scene outcome changes under either shift is *rounding-sensitive*; the window is held
+to the full scene on every other instance.
+
+Pass (exit 0): no refresh overflowed, and every instance that is not rounding-sensitive has
+the full scene's outcome. Metric differences (over instances every run completes, not
+rounding-sensitive) are reported beside the shifts' own, against the tolerances of
+``tests/test_window.py``. Writes OUT/equivalence.md.
 """
 
 from __future__ import annotations
@@ -26,37 +37,70 @@ import numpy as np
 from mjx_explorer.study import configs, results, sweep
 
 TOLERANCE = {"ct": 0.05, "ed": 0.005, "f_avg": 0.3, "dx_max": 0.003}
-"""Largest accepted |full - windowed| per metric (s, m, N, m), over instances both complete."""
+"""Largest accepted |full - windowed| per metric (s, m, N, m), over robust instances."""
+
+RUNS = ("full", "window", "shift+", "shift-")
 
 
-def compare(full: dict, win: dict) -> dict:
-  """Per-instance comparison of two results tables (``results.read_table``) of one sweep."""
-  order_f, order_w = np.argsort(full["index"]), np.argsort(win["index"])
-  f = {k: v[order_f] for k, v in full.items()}
-  w = {k: v[order_w] for k, v in win.items()}
-  assert np.array_equal(f["index"], w["index"]), "the two folders hold different instances"
-  same = f["outcome"] == w["outcome"]
-  both = same & (f["outcome"] == "success")
-  diffs = {k: float(np.max(np.abs(f[k][both] - w[k][both]), initial=0.0)) for k in TOLERANCE}
-  return {"n": int(len(same)), "outcome_mismatch": [int(i) for i in f["index"][~same]],
-          "both_success": int(both.sum()), "max_diff": diffs,
-          "overflow": int(np.nansum(w["window_overflow"])),
-          "outcomes": {o: int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
+def _sorted(table: dict) -> dict:
+  order = np.argsort(table["index"])
+  return {k: v[order] for k, v in table.items()}
 
 
-def report(cfg, k: int, every: int, cmp: dict, seconds: dict) -> str:
-  rows = "\n".join(f"| {m} | {cmp['max_diff'][m]:.4g} | {TOLERANCE[m]:g} | "
-                   f"{'ok' if cmp['max_diff'][m] <= TOLERANCE[m] else 'EXCEEDED'} |"
-                   for m in TOLERANCE)
-  return (f"# Window equivalence: {cfg.source}\n\n"
-          f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), full scene "
-          f"against a {k}-slot window refreshed every {every} steps. Outcomes of the full "
-          f"scene: {cmp['outcomes']}. Outcome differs on {len(cmp['outcome_mismatch'])} "
-          f"instances {cmp['outcome_mismatch'] or ''}; window overflows: {cmp['overflow']}. "
-          f"Wall time: full {seconds['full']:.0f} s, windowed {seconds['window']:.0f} s "
-          "(compile included).\n\n"
-          f"Largest difference over the {cmp['both_success']} instances both complete:\n\n"
-          "| metric | max abs difference | tolerance | |\n|---|---:|---:|---|\n" + rows + "\n")
+def compare(tables: dict[str, dict]) -> dict:
+  """Per-instance comparison of the four runs' results tables (``results.read_table``)."""
+  t = {k: _sorted(v) for k, v in tables.items()}
+  f = t["full"]
+  for k, v in t.items():
+    assert np.array_equal(f["index"], v["index"]), f"{k}: the folders hold other instances"
+  sensitive = (f["outcome"] != t["shift+"]["outcome"]) | (f["outcome"] != t["shift-"]["outcome"])
+  differs = f["outcome"] != t["window"]["outcome"]
+  complete = np.all([v["outcome"] == "success" for v in t.values()], axis=0) & ~sensitive
+
+  def diffs(other: str) -> dict[str, float]:
+    return {m: float(np.max(np.abs(f[m][complete] - t[other][m][complete]), initial=0.0))
+            for m in TOLERANCE}
+
+  return {"n": int(len(f["index"])), "index": f["index"],
+          "sensitive": [int(i) for i in f["index"][sensitive]],
+          "window_differs": [int(i) for i in f["index"][differs]],
+          "robust_differs": [int(i) for i in f["index"][differs & ~sensitive]],
+          "shift_differs": int(np.sum(sensitive)),
+          "complete": int(complete.sum()),
+          "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
+          "overflow": int(np.nansum(t["window"]["window_overflow"])),
+          "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
+
+
+def passed(cmp: dict) -> bool:
+  return not cmp["robust_differs"] and cmp["overflow"] == 0
+
+
+def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
+  d = cmp["max_diff"]
+  rows = "\n".join(
+      f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
+      f"{TOLERANCE[m]:g} | {'ok' if d['window'][m] <= TOLERANCE[m] else 'EXCEEDED'} |"
+      for m in TOLERANCE)
+  return (
+      f"# Window equivalence: {cfg.source}\n\n"
+      f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), full scene against "
+      f"a {k}-slot window refreshed every {every} steps, and the full scene with every start "
+      f"shifted by +-{shift * 1e6:g} um. Outcomes of the full scene: {cmp['outcomes']}.\n\n"
+      f"- Window overflows: {cmp['overflow']}.\n"
+      f"- Rounding-sensitive instances (the full scene's outcome changes under a shift): "
+      f"{len(cmp['sensitive'])} {cmp['sensitive'] or ''}.\n"
+      f"- The window's outcome differs on {len(cmp['window_differs'])} instances "
+      f"{cmp['window_differs'] or ''}; on instances that are not rounding-sensitive: "
+      f"{len(cmp['robust_differs'])} {cmp['robust_differs'] or ''}.\n"
+      f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows and no robust instance "
+      "differs).\n"
+      f"- Wall time (compile included): " +
+      ", ".join(f"{r} {seconds[r]:.0f} s" for r in RUNS) + ".\n\n"
+      f"Largest difference from the full scene over the {cmp['complete']} robust instances "
+      "every run completes:\n\n"
+      "| metric | window | 1 um shift | tolerance | window |\n|---|---:|---:|---:|---|\n"
+      + rows + "\n")
 
 
 def main(argv=None) -> int:
@@ -65,23 +109,28 @@ def main(argv=None) -> int:
   p.add_argument("--out", default="runs/window_equivalence")
   p.add_argument("--window", type=int, default=8)
   p.add_argument("--window-every", type=int, default=20)
+  p.add_argument("--shift", type=float, default=1e-6, help="start shift of the floor runs, m")
   args = p.parse_args(argv)
   base = configs.load_sweep(args.config)
   out = Path(args.out)
+  lo, hi = base.lateral
+  variants = {
+      "full": dataclasses.replace(base, window=0),
+      "window": dataclasses.replace(base, window=args.window, window_every=args.window_every),
+      "shift+": dataclasses.replace(base, window=0, lateral=(lo + args.shift, hi + args.shift)),
+      "shift-": dataclasses.replace(base, window=0, lateral=(lo - args.shift, hi - args.shift)),
+  }
   seconds = {}
-  for label, k in (("full", 0), ("window", args.window)):
-    cfg = dataclasses.replace(base, window=k, window_every=args.window_every)
+  for label in RUNS:
     t0 = time.time()
-    print(f"{label}: {cfg.instances} instances, window {k}", flush=True)
-    sweep.run(cfg, out / label, quiet=True)
+    print(f"{label}: {base.instances} instances", flush=True)
+    sweep.run(variants[label], out / label, quiet=True)
     seconds[label] = time.time() - t0
-  cmp = compare(results.read_table(out / "full" / "results.csv"),
-                results.read_table(out / "window" / "results.csv"))
-  text = report(base, args.window, args.window_every, cmp, seconds)
+  cmp = compare({r: results.read_table(out / r / "results.csv") for r in RUNS})
+  text = report(base, args.window, args.window_every, args.shift, cmp, seconds)
   (out / "equivalence.md").write_text(text)
   print(text)
-  ok = not cmp["outcome_mismatch"] and cmp["overflow"] == 0
-  return 0 if ok else 1
+  return 0 if passed(cmp) else 1
 
 
 if __name__ == "__main__":

@@ -12,26 +12,25 @@ from mjx_explorer.study import instances
 from mjx_explorer.world import scene, window
 
 
-def _walls(geometry, pad: int = 0) -> window.Walls:
-  seg = np.asarray(geometry.walls, np.float32)
-  seg = np.concatenate([seg, np.zeros((pad, 4), np.float32)])
-  valid = np.arange(len(seg)) < len(geometry.walls)
-  return window.Walls(segments=jnp.asarray(seg), valid=jnp.asarray(valid),
-                      thickness=jnp.float32(geometry.wall_thickness),
-                      height=jnp.float32(geometry.wall_height),
-                      floor_z=jnp.float32(geometry.floor_z))
+def _walls(geometry, pad: int = 0, wall_geom: str = "capsule") -> window.Walls:
+  walls = window.walls_of(geometry, len(geometry.walls) + pad, wall_geom)
+  return jax.tree_util.tree_map(jnp.asarray, walls)
 
 
 @pytest.mark.parametrize("wall_geom", ["capsule", "box"])
-def test_slot_fields_equal_the_scene_wall_fields(wall_geom):
+def test_gathered_rows_are_the_scene_wall_fields_and_keep_the_maze_order(wall_geom):
+  """The window's rows are the full scene's fill, bit for bit, and the nearest walls come
+  in the maze's order (so the slots keep the full scene's relative contact order)."""
   g = instances.geometry("maze1")
   n = len(g.walls) + 3  # three parked slots
   cfg = scene.SceneConfig(robot="peg", n_walls=n, wall_geom=wall_geom)
   want = scene.wall_fields(cfg, g)
-  walls = _walls(g, pad=3)
-  got = window.slot_fields(walls, jnp.arange(n), walls.valid, wall_geom)
+  walls = _walls(g, pad=3, wall_geom=wall_geom)
+  got = window.gather(walls, jnp.arange(n))
   for k in ("pos", "quat", "size", "rbound", "aabb"):
-    np.testing.assert_allclose(np.asarray(got[k]), want[k], atol=2e-6, err_msg=k)
+    np.testing.assert_array_equal(np.asarray(got[k]), want[k].astype(np.float32), err_msg=k)
+  idx, _, _ = window.nearest(walls, jnp.asarray(g.centerline[5], jnp.float32), 8, 0.05)
+  assert np.all(np.diff(np.asarray(idx)) > 0)
 
 
 def test_nearest_equals_a_numpy_sort_and_vmap_equals_a_loop():
@@ -82,6 +81,20 @@ def _run(scene_cfg, insts, duration):
   met, _ = runner_lib.Runner(cfg).run(instances.worlds(scene_cfg, insts),
                                       params.make("self-tuning"), instances.keys(insts))
   return met
+
+
+def test_window_holding_every_wall_is_the_full_scene_bit_for_bit():
+  """K = the scene's wall slots: every maze wall is in the window, in the maze's order, with
+  the full scene's own slot fields, so the rollout is the full scene's, bit for bit. (Before
+  the rows were gathered, fields computed in float32 JAX differed by an ulp and maze 1's
+  trajectory parted at 5.6 s, where the peg grazes a wall at |dist| ~ 1e-8 m.)"""
+  import dataclasses
+  insts = [instances.Instance("maze1", lateral=0.003, heading=2.0, seed=1)]
+  full = instances.scene_for(insts, robot="peg")
+  a = _run(full, insts, 8.0)
+  b = _run(dataclasses.replace(full, window=full.n_walls), insts, 8.0)
+  for k in ("f_avg", "f_peak", "dx_max", "ed", "x_final", "e_dissipated"):
+    np.testing.assert_array_equal(b[k], a[k], err_msg=k)
 
 
 def test_windowed_scene_gives_the_full_scene_outcomes():

@@ -240,7 +240,7 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
 
   ids = scene_lib.ids(cfg.scene)
   refresh = jax.vmap(lambda slots, walls, xy: window_lib.refresh(
-      slots, walls, xy, ids.wall_geoms, cfg.scene.wall_geom, cfg.scene.window_reach()))
+      slots, walls, xy, ids.wall_geoms, cfg.scene.window_reach()))
 
   def one(s, _):
     # Every instance of a batch has the same planner count (all start at 0 in `init_batch`

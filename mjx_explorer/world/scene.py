@@ -328,13 +328,13 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
   mc = model(config)
   idx = ids(config)
   x0, heading = start_pose(geometry, lateral, heading_deg)
-  maze_walls = window_lib.walls_of(geometry, config.n_walls) if config.window else None
+  maze_walls = (window_lib.walls_of(geometry, config.n_walls, config.wall_geom)
+                if config.window else None)
   if maze_walls is None:
     walls = wall_fields(config, geometry)
   else:  # the window's first fill, around the start
-    walls = {k: np.asarray(v, float) for k, v in window_lib.slot_fields(
-        maze_walls, *window_lib.nearest(maze_walls, x0[:2], config.window,
-                                        config.window_reach())[:2], config.wall_geom).items()}
+    first, _, _ = window_lib.nearest(maze_walls, x0[:2], config.window, config.window_reach())
+    walls = window_lib.gather(maze_walls, np.asarray(first))
   fields = contact_fields(config, **contact_values)
   geom_pos, geom_quat = mc.geom_pos.copy(), mc.geom_quat.copy()
   geom_size, geom_rbound = mc.geom_size.copy(), mc.geom_rbound.copy()

@@ -10,8 +10,10 @@ peg's axis is below ``reach = v_max n dt + peg radius + margin``. A refresh at w
 than K walls lie within the reach counts as an overflow (``window_overflow``): then the
 window may miss a wall, and the metric says so.
 
-The slot fields are those ``scene.wall_fields`` computes with NumPy (pose, size, bounding
-radius, local AABB), here in JAX for a traced selection; tests hold the two equal. The
+The slot fields (pose, size, bounding radius, local AABB) are computed once per wall with
+NumPy by ``wall_fields``, the function that fills the full scene, and a refresh gathers
+them; the selected walls keep the maze's order. With K at least the maze's wall count the
+windowed model is therefore the full-scene model, bit for bit (tests/test_window.py). The
 scene uses the window when ``SceneConfig.window`` > 0 (docs/BENCHMARKS.md, "Wall window").
 """
 
@@ -52,8 +54,7 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def wall_fields(n: int, wall_geom: str, geometry) -> dict[str, np.ndarray]:
   """Pose, size, bounding radius and local AABB of ``n`` wall slots holding one maze's walls
-  (NumPy, float64; the rest parked). The scene's full-scene fill and the oracle of
-  ``slot_fields``."""
+  (NumPy, float64; the rest parked): the full scene's fill and the window's wall rows."""
   walls = np.asarray(geometry.walls, float)
   if len(walls) > n:
     raise ValueError(f"n_walls: maze needs {len(walls)} wall slots, scene has {n}")
@@ -87,17 +88,27 @@ def wall_fields(n: int, wall_geom: str, geometry) -> dict[str, np.ndarray]:
 class Walls:
   """A whole maze's walls, padded to a fixed count W (leaves may carry a batch axis).
 
+  Besides the centre lines (for the nearest-wall choice) it holds each wall's slot fields,
+  computed once by ``wall_fields``, the very function (and float64 arithmetic) that fills
+  the full scene's slots: a refresh gathers rows, so a wall in a window slot is bitwise the
+  same geom as in the full scene. Padding rows hold a parked slot.
+
   Attributes:
     segments: (W, 4) wall centre lines x0, y0, x1, y1, m.
     valid: (W,) bool; padding rows are False.
-    thickness, height, floor_z: scalars, m (``maze.Geometry``).
+    thickness: scalar, m (``maze.Geometry.wall_thickness``).
+    pos, quat, size, rbound, aabb: (W, 3), (W, 4), (W, 3), (W,), (W, 6): the slot fields
+      of each wall (``wall_fields``).
   """
 
   segments: jax.Array
   valid: jax.Array
   thickness: jax.Array
-  height: jax.Array
-  floor_z: jax.Array
+  pos: jax.Array
+  quat: jax.Array
+  size: jax.Array
+  rbound: jax.Array
+  aabb: jax.Array
 
 
 def segment_distance(segments: jax.Array, p: jax.Array) -> jax.Array:
@@ -121,46 +132,12 @@ def nearest(walls: Walls, p: jax.Array, k: int, reach_m: float
   dist = segment_distance(walls.segments, p) - 0.5 * walls.thickness
   dist = jnp.where(valid, dist, jnp.inf)
   _, idx = jax.lax.top_k(-dist, k)
+  idx = jnp.sort(idx)  # the maze's own order: slot rows keep the full scene's relative order
   within = jnp.sum((dist < reach_m) & valid)
   return idx, valid[idx], (within > k).astype(jnp.int32)
 
 
-def slot_fields(walls: Walls, idx: jax.Array, valid: jax.Array, wall_geom: str
-                ) -> dict[str, jax.Array]:
-  """Slot fields of walls ``idx`` (k,): pos (k, 3), quat (k, 4), size (k, 3), rbound (k,),
-  aabb (k, 6); rows with ``valid`` False are parked below the floor (``scene.wall_fields``)."""
-  seg = walls.segments[idx]
-  x0, y0, x1, y1 = seg[:, 0], seg[:, 1], seg[:, 2], seg[:, 3]
-  half = 0.5 * jnp.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
-  yaw = jnp.arctan2(y1 - y0, x1 - x0)
-  z = walls.floor_z + 0.5 * walls.height
-  pos = jnp.stack([(x0 + x1) / 2, (y0 + y1) / 2, jnp.full_like(x0, z)], -1)
-  c, s = jnp.cos(yaw / 2), jnp.sin(yaw / 2)
-  t = jnp.full_like(x0, walls.thickness)
-  if wall_geom == "capsule":
-    r = math.cos(math.pi / 4)  # yaw quaternion times the rotation taking local z to x
-    quat = jnp.stack([c * r, -s * r, c * r, s * r], -1)
-    size = jnp.stack([t / 2, half, jnp.zeros_like(x0)], -1)
-  elif wall_geom == "box":
-    quat = jnp.stack([c, jnp.zeros_like(c), jnp.zeros_like(c), s], -1)
-    size = jnp.stack([half + t / 2, t / 2, jnp.full_like(x0, walls.height / 2)], -1)
-  else:
-    raise ValueError(f"wall_geom: unknown {wall_geom!r} (choose capsule or box)")
-  v = valid[:, None]
-  pos = jnp.where(v, pos, jnp.array([0.0, 0.0, PARK_Z]))
-  quat = jnp.where(v, quat, jnp.array([1.0, 0.0, 0.0, 0.0]))
-  size = jnp.where(v, size, 0.001)
-  if wall_geom == "capsule":
-    rbound = size[:, 0] + size[:, 1]
-    extent = jnp.stack([size[:, 0], size[:, 0], size[:, 1] + size[:, 0]], -1)
-  else:
-    rbound = jnp.sqrt(jnp.sum(size * size, -1))
-    extent = size
-  aabb = jnp.concatenate([jnp.zeros_like(extent), extent], -1)
-  return {"pos": pos, "quat": quat, "size": size, "rbound": rbound, "aabb": aabb}
-
-
-def walls_of(geometry, capacity: int) -> Walls:
+def walls_of(geometry, capacity: int, wall_geom: str) -> Walls:
   """The ``Walls`` of a ``maze.Geometry`` padded to ``capacity`` rows (NumPy leaves).
 
   Raises:
@@ -173,8 +150,12 @@ def walls_of(geometry, capacity: int) -> Walls:
   pad = np.zeros((capacity - len(seg), 4))
   return Walls(segments=np.concatenate([seg, pad]), valid=np.arange(capacity) < len(seg),
                thickness=np.asarray(geometry.wall_thickness, float),
-               height=np.asarray(geometry.wall_height, float),
-               floor_z=np.asarray(geometry.floor_z, float))
+               **wall_fields(capacity, wall_geom, geometry))
+
+
+def gather(walls: Walls, idx: jax.Array) -> dict[str, jax.Array]:
+  """Slot fields (pos, quat, size, rbound, aabb) of walls ``idx`` (k,): rows of ``walls``."""
+  return {k: getattr(walls, k)[idx] for k in ("pos", "quat", "size", "rbound", "aabb")}
 
 
 SLOT_FIELDS = ("geom_pos", "geom_quat", "geom_size", "geom_rbound", "geom_aabb")
@@ -204,11 +185,11 @@ def slots_of(world) -> Slots:
 
 
 def refresh(slots: Slots, walls: Walls, xy: jax.Array, wall_geoms: tuple[int, ...],
-            wall_geom: str, reach_m: float) -> Slots:
+            reach_m: float) -> Slots:
   """The wall slots refilled with the walls nearest ``xy`` (2,), the peg's position (one
   instance; vmap for a batch); ``overflow`` counts this refresh if it overflowed."""
-  idx, valid, over = nearest(walls, xy, len(wall_geoms), reach_m)
-  f = slot_fields(walls, idx, valid, wall_geom)
+  idx, _, over = nearest(walls, xy, len(wall_geoms), reach_m)
+  f = gather(walls, idx)
   rows = jnp.asarray(wall_geoms)
   new = {k: getattr(slots, k).at[rows].set(f[k[5:]].astype(getattr(slots, k).dtype))
          for k in SLOT_FIELDS}
