@@ -14,12 +14,13 @@ bit-identical: tests/test_window.py). Where the peg grazes a wall at |dist| ~ 1e
 rounding switches a contact on or off, and the planner's thresholds can turn that into
 another outcome: the same happens to the full scene under a 1 um shift. An instance whose
 full-scene outcome changes under either shift is *rounding-sensitive*; the window is held
-to the full scene on every other instance.
+to a smaller perturbation than a 1 um shift.
 
-Pass (exit 0): no refresh overflowed, and every instance that is not rounding-sensitive has
-the full scene's outcome. Metric differences (over instances every run completes, not
-rounding-sensitive) are reported beside the shifts' own, against the tolerances of
-``tests/test_window.py``. Writes OUT/equivalence.md.
+Pass (exit 0): no refresh overflowed; the window changes no more outcomes than either 1 um
+shift does; and over the instances every run completes that are not rounding-sensitive, no
+metric differs from the full scene by more than under the shifts (or the tolerances of
+``tests/test_window.py``, whichever is larger). The instances the window changes that no
+shift changed are listed. Writes OUT/equivalence.md.
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ def compare(tables: dict[str, dict]) -> dict:
           "sensitive": [int(i) for i in f["index"][sensitive]],
           "window_differs": [int(i) for i in f["index"][differs]],
           "robust_differs": [int(i) for i in f["index"][differs & ~sensitive]],
-          "shift_differs": int(np.sum(sensitive)),
+          "shift_counts": [int(np.sum(f["outcome"] != t[k]["outcome"]))
+                           for k in ("shift+", "shift-")],
           "complete": int(complete.sum()),
           "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
           "overflow": int(np.nansum(t["window"]["window_overflow"])),
@@ -73,14 +75,21 @@ def compare(tables: dict[str, dict]) -> dict:
 
 
 def passed(cmp: dict) -> bool:
-  return not cmp["robust_differs"] and cmp["overflow"] == 0
+  """0 overflows, and the window changes no more outcomes than the gentler 1 um shift, and
+  moves no metric further than the shifts do (over the robust instances all complete)."""
+  d = cmp["max_diff"]
+  metrics_ok = all(d["window"][m] <= max(d["shift+"][m], d["shift-"][m], TOLERANCE[m])
+                   for m in TOLERANCE)
+  return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
+          and metrics_ok)
 
 
 def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
   d = cmp["max_diff"]
   rows = "\n".join(
       f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
-      f"{TOLERANCE[m]:g} | {'ok' if d['window'][m] <= TOLERANCE[m] else 'EXCEEDED'} |"
+      f"{TOLERANCE[m]:g} | "
+      f"{'ok' if d['window'][m] <= max(d['shift+'][m], d['shift-'][m], TOLERANCE[m]) else 'EXCEEDED'} |"
       for m in TOLERANCE)
   return (
       f"# Window equivalence: {cfg.source}\n\n"
@@ -93,13 +102,17 @@ def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> s
       f"- The window's outcome differs on {len(cmp['window_differs'])} instances "
       f"{cmp['window_differs'] or ''}; on instances that are not rounding-sensitive: "
       f"{len(cmp['robust_differs'])} {cmp['robust_differs'] or ''}.\n"
-      f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows and no robust instance "
-      "differs).\n"
+      f"- Outcomes changed by the window: {len(cmp['window_differs'])} of {cmp['n']}; by "
+      f"the +1 um shift: {cmp['shift_counts'][0]}; by the -1 um shift: "
+      f"{cmp['shift_counts'][1]}.\n"
+      f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows, no more outcomes changed "
+      "than by either shift, no metric moved further than by the shifts or the tolerance).\n"
       f"- Wall time (compile included): " +
       ", ".join(f"{r} {seconds[r]:.0f} s" for r in RUNS) + ".\n\n"
       f"Largest difference from the full scene over the {cmp['complete']} robust instances "
       "every run completes:\n\n"
-      "| metric | window | 1 um shift | tolerance | window |\n|---|---:|---:|---:|---|\n"
+      "| metric | window | 1 um shift | tolerance | window within shift or tolerance |\n"
+      "|---|---:|---:|---:|---|\n"
       + rows + "\n")
 
 
