@@ -21,11 +21,11 @@ cli() { python3 -m mjx_explorer.cli "$@"; }
 for job in "$@"; do
   start=$(date +%s)
   case "$job" in
-    # The benchmark: bare full-scene MJX, the full explorer, the windowed explorer (8 slots)
+    # The benchmark: bare full-scene MJX, the full explorer, the windowed explorer (16 slots)
     # and MuJoCo C on every core, side by side; then the cost-versus-maze-size rows.
     bench) python3 scripts/benchmark.py --robot panda --batch "$BENCH_BATCH" --steps 500 \
              --repeats 2 --wall-geom capsule --mujoco-c -1 --mujoco-c-max-batch 16384 \
-             --window 8 --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)" \
+             --window "${BENCH_WINDOW:-16}" --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)" \
              --json "$OUT/bench.json" && cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     bench_sizes) python3 scripts/benchmark.py --robot panda --batch "" --steps 500 \
              --repeats 2 --wall-geom capsule --window 8 --maze-sizes 10,40,160,640 \
