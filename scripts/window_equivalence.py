@@ -10,7 +10,7 @@ the same amount, since the sweep draws lateral = lo + u (hi - lo) and both ends 
 
 Why the shifts: with K below the maze's wall count the solver's sums run over fewer contact
 rows, so the two scenes differ by float rounding (with K at least the wall count they are
-bit-identical: tests/test_window.py). Where the peg grazes a wall at |dist| ~ 1e-8 m, such
+the same model, bit-identical over the first seconds: tests/test_window.py). Where the peg grazes a wall at |dist| ~ 1e-8 m, such
 rounding switches a contact on or off, and the planner's thresholds can turn that into
 another outcome: the same happens to the full scene under a 1 um shift. An instance whose
 full-scene outcome changes under either shift is *rounding-sensitive*; the window is held

@@ -13,7 +13,8 @@ window may miss a wall, and the metric says so.
 The slot fields (pose, size, bounding radius, local AABB) are computed once per wall with
 NumPy by ``wall_fields``, the function that fills the full scene, and a refresh gathers
 them; the selected walls keep the maze's order. With K at least the maze's wall count the
-windowed model is therefore the full-scene model, bit for bit (tests/test_window.py). The
+windowed model is therefore the full-scene model; its rollout is the full scene's bit for
+bit over the first seconds and parts by compiler rounding later (tests/test_window.py). The
 scene uses the window when ``SceneConfig.window`` > 0 (docs/BENCHMARKS.md, "Wall window").
 """
 
