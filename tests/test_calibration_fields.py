@@ -25,6 +25,9 @@ from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import robot
 from mjx_explorer.world import scene
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 MAZE = """name = "arc_test"
 description = "a short line into a 90 deg arc (calibration field tests)"
 channel_width = 0.045

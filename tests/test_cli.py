@@ -66,6 +66,7 @@ def test_run_bad_parameters_fail_before_compute_and_write_nothing(tmp_path, caps
   assert not out.exists()
 
 
+@pytest.mark.slow  # two 40 s runs, each compiled (the suite's budget); the rules: test_planner_robust
 def test_run_planner_robust_completes_where_the_paper_planner_aborts(tmp_path):
   """maze2 (curves), high impedance, peg, centred start, nominal contact: the literal
   planner aborts at 60 N (wall-following in a curve), `--planner robust` completes;

@@ -6,6 +6,7 @@ one (Coulomb) for the friction the instance asks for. Until session 4 the walls 
 MuJoCo's default friction 1.0, which won MuJoCo's max rule: this test then measures 1.0.
 """
 
+import functools
 import inspect
 
 import jax
@@ -44,21 +45,33 @@ def _drive(qvel, along, normal, xp):
           - 200.0 * v[2] * xp.array([0.0, 0.0, 1.0]))
 
 
+@functools.lru_cache(maxsize=None)
+def _slide_program():
+  """The sliding scan, compiled once: the instance's contact values reach it as World data
+  (arguments, not constants), so every field and value shares one program."""
+  m0 = scene.put_model(scene.SceneConfig(robot="peg", n_walls=8))
+
+  def run(w, qpos0, e, n):
+    m = scene.with_world(m0, w)
+
+    def body(d, _):
+      d = mjx.step(m, d.replace(ctrl=_drive(d.qvel, e, n, jnp)))
+      q = d.qfrc_constraint[:3]
+      return d, (jnp.abs(q @ e), jnp.abs(q @ n), d.qpos[:3])
+
+    d0 = scene.init_data(m, w)
+    d0 = d0.replace(qpos=qpos0.astype(d0.qpos.dtype))
+    return jax.lax.scan(body, d0, None, length=STEPS)[1]
+
+  return jax.jit(run)
+
+
 def _slide_mjx(**contact):
   """(mean |tangential|, mean |normal|) constraint force over the sliding phase, MJX."""
   cfg, world, along, normal, qpos0 = _setup(**contact)
   w = jax.tree_util.tree_map(jnp.asarray, world)
-  m = scene.with_world(scene.put_model(cfg), w)
-  e, n = jnp.asarray(along, jnp.float32), jnp.asarray(normal, jnp.float32)
-
-  def body(d, _):
-    d = mjx.step(m, d.replace(ctrl=_drive(d.qvel, e, n, jnp)))
-    q = d.qfrc_constraint[:3]
-    return d, (jnp.abs(q @ e), jnp.abs(q @ n), d.qpos[:3])
-
-  d0 = scene.init_data(m, w)
-  d0 = d0.replace(qpos=jnp.asarray(qpos0, d0.qpos.dtype))
-  _, (ft, fn, x) = jax.jit(lambda d: jax.lax.scan(body, d, None, length=STEPS))(d0)
+  ft, fn, x = _slide_program()(w, jnp.asarray(qpos0), jnp.asarray(along, jnp.float32),
+                               jnp.asarray(normal, jnp.float32))
   return float(ft[SETTLE:].mean()), float(fn[SETTLE:].mean()), np.asarray(x)
 
 

@@ -20,6 +20,9 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import robot
 from mjx_explorer.world import scene
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 DURATION = 1.5
 N_RANDOM = 6
 

@@ -67,7 +67,15 @@ def test_committed_notebooks_have_no_outputs():
     assert len(params) == 1 and "MJX_EXPLORER_SCALE" in params[0].source, path.name
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
+# Notebooks 02-04 take 1-2 minutes each at the small scale: `slow` (the suite's 15-minute
+# budget on 2 cores); the quickstart runs by default. Their building blocks are tested on
+# their own (test_viz_paper, test_sweep, test_viz_study, test_tune);
+# `python -m pytest -m slow tests/test_notebooks.py` runs them.
+SLOW_NOTEBOOKS = ("02_paper_reproduction", "03_robustness_sweep", "04_tuning")
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_NOTEBOOKS
+                                  else n for n in sorted(EXPECTED)])
 def test_notebook_runs_at_small_scale(name, tmp_path, monkeypatch):
   figures = tmp_path / "figures"
   monkeypatch.setenv("MJX_EXPLORER_SCALE", "small")

@@ -16,6 +16,9 @@ from mjx_explorer.planning import fsm, select, state as st
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 DT = 0.001
 P = params_lib.make("self-tuning")
 COLD = 1e-5

@@ -9,6 +9,9 @@ from mujoco import mjx
 from mjx_explorer.world import robot
 from mjx_explorer.world import scene
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 CFG = scene.SceneConfig(robot="panda", n_walls=2)
 
 

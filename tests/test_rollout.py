@@ -47,7 +47,8 @@ def test_batched_rollout_equals_loop_of_single_rollouts():
   assert len(set(np.round(met["ed"], 5))) == 3  # the instances really differ
 
 
-@pytest.mark.parametrize("variant", ["paper", "switch"])
+# "switch" traces both planners' history writes in one program; "paper" alone is `slow`.
+@pytest.mark.parametrize("variant", [pytest.param("paper", marks=pytest.mark.slow), "switch"])
 def test_lockstep_history_slot_equals_per_instance_writes(variant):
   """``advance`` writes every instance's history at one shared slot; a plain scan of
   ``vmap(control_step)`` (each instance its own slot) gives the same trajectory, through

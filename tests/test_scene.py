@@ -130,6 +130,7 @@ def test_generated_mazes_fit_and_differ():
     assert maze.is_past_exit(g, g.exit + 0.01 * g.exit_dir)
 
 
+@pytest.mark.slow  # a 7 s cluttered-maze rollout compiled for its own scene (the suite's budget)
 def test_screws_are_pushed_and_the_cluttered_scene_stays_finite():
   from mjx_explorer import params
   from mjx_explorer.loop import rollout

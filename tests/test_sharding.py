@@ -20,6 +20,9 @@ from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import sweep
 from test_sweep import BASE, _write
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 CONFIG = (BASE.replace("instances = 10", "instances = 5").replace("chunk = 4", "chunk = 3")
           .replace("duration = 5.0", "duration = 2.5"))
 

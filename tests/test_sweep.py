@@ -18,6 +18,9 @@ from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.study import sweep
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 # 10 instances in chunks of 4: three chunks, the last padded from 2 to 4 lanes.
 BASE = """\
 name = "t"

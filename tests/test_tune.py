@@ -16,6 +16,9 @@ from mjx_explorer.loop import rollout
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import tune
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 
 STRAIGHT = """name = "{name}"
@@ -232,7 +235,9 @@ heading = [-5.0, 5.0]
 """)
 
 
-@pytest.mark.parametrize("estimator", ["grad", "es"])
+# The grad run compiles the gradient program for minutes: `slow` (the suite's budget). The
+# gradient itself is checked against finite differences above; the CLI loop by "es".
+@pytest.mark.parametrize("estimator", [pytest.param("grad", marks=pytest.mark.slow), "es"])
 def test_tuning_from_the_paper_values_lowers_the_heldout_objective(tmp_path, bends, estimator):
   """A few Adam steps from the paper's values lower the exact planner's held-out objective."""
   cfg_path, out = tmp_path / "tune.toml", tmp_path / "out"

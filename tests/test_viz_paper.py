@@ -10,6 +10,9 @@ from mjx_explorer.loop import rollout  # noqa: E402
 from mjx_explorer.viz import paper as paper_plots  # noqa: E402
 from mjx_explorer.world import maze as maze_lib  # noqa: E402
 
+# One xdist worker runs this module: its module-scoped fixture is built once (README).
+pytestmark = pytest.mark.xdist_group(__name__)
+
 
 def synthetic_trace(n=240, batch=2):
   """A time-major trace: along +x for half the time, then along +y, a bounce in between."""

@@ -83,11 +83,14 @@ def _run(scene_cfg, insts, duration):
   return met
 
 
-def test_window_holding_every_wall_is_the_full_scene_bit_for_bit():
+def test_window_holding_every_wall_is_the_full_scene_bit_for_bit_over_8_s():
   """K = the scene's wall slots: every maze wall is in the window, in the maze's order, with
-  the full scene's own slot fields, so the rollout is the full scene's, bit for bit. (Before
-  the rows were gathered, fields computed in float32 JAX differed by an ulp and maze 1's
-  trajectory parted at 5.6 s, where the peg grazes a wall at |dist| ~ 1e-8 m.)"""
+  the full scene's own slot fields: the same model. Over 8 s the rollout is the full
+  scene's bit for bit. (Before the rows were gathered, fields computed in float32 JAX
+  differed by an ulp and maze 1's trajectory parted at 5.6 s, where the peg grazes a wall at
+  |dist| ~ 1e-8 m.) Over longer runs the two programs part by rounding: XLA compiles the
+  window's loop-carried slot fields into another program than the full scene's constant
+  ones (a 30 s batch of four mazes: CT of two instances 0.05-0.1 s apart)."""
   import dataclasses
   insts = [instances.Instance("maze1", lateral=0.003, heading=2.0, seed=1)]
   full = instances.scene_for(insts, robot="peg")
@@ -98,10 +101,11 @@ def test_window_holding_every_wall_is_the_full_scene_bit_for_bit():
 
 
 def test_windowed_scene_gives_the_full_scene_outcomes():
-  """The same instances with every wall in a slot and with an 8-slot window (mazes of 11 to
-  35 walls): the same outcome for each, metrics within the tolerance of the solver's
-  rounding (contact rows of far walls are zero, but their sums differ in the last bits),
-  and no overflow."""
+  """The same instances with every wall in a slot and with an 8-slot window (mazes of 5 to
+  35 walls): the same outcome for each, metrics within the tolerance of rounding (the
+  solver's sums run over fewer rows), and no overflow. A sample this small can agree where
+  a wide one would not: rounding changes the outcome of rounding-sensitive instances
+  (docs/BENCHMARKS.md, "Wall window"); these three are not."""
   import dataclasses
   insts = [instances.Instance("l_corner", lateral=0.004, seed=1),
            instances.Instance("maze2", lateral=-0.003, heading=2.0, seed=2),

@@ -58,4 +58,5 @@ def test_seven_dof_batched_step_stays_fast():
   t0 = time.perf_counter()
   jax.block_until_ready(run(worlds))
   rate = 16 * 100 / (time.perf_counter() - t0)
-  assert rate > 500.0, f"{rate:.0f} env-steps/s: the CPU flag is not in force"
+  # 200: five times the flagless rate, with room for the suite's second worker on the core.
+  assert rate > 200.0, f"{rate:.0f} env-steps/s: the CPU flag is not in force"

@@ -288,6 +288,8 @@ def rollout(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
 def metrics(cfg: RolloutConfig, result: Result) -> dict[str, np.ndarray]:
   """Host-side per-instance metrics of a finished rollout."""
   met = metrics_lib.summarize(result.state.acc, result.state.planner.n_bounces, cfg.dt)
-  if result.state.window is not None:
-    met["window_overflow"] = np.asarray(result.state.window.overflow)
+  # The wall window's overflows, as ``runner.Runner.run`` reports them (0 without a window).
+  met["window_overflow"] = (np.zeros(np.shape(result.state.acc.outcome), np.int32)
+                            if result.state.window is None
+                            else np.asarray(result.state.window.overflow))
   return met
