@@ -33,8 +33,8 @@ def add(p: argparse.ArgumentParser) -> None:
                                  "world and sensing values; the flags, --params and --set win")
   p.add_argument("--window", type=int, default=0,
                  help="wall window: K wall slots refilled with the walls nearest the peg "
-                      "(default 0: a slot per wall; experimental, not yet equivalent to the full scene: "
-                      "docs/BENCHMARKS.md, 'Wall window')")
+                      "(default 0: a slot per wall; opt-in: K = 16 passes the CPU equivalence sweep, "
+                      "K = 8 overflows; docs/BENCHMARKS.md, 'Wall window')")
   p.add_argument("--window-every", type=int, default=20,
                  help="refresh period of --window, control steps (default 20)")
   p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")

@@ -62,7 +62,7 @@ def compare(tables: dict[str, dict]) -> dict:
     return {m: float(np.max(np.abs(f[m][complete] - t[other][m][complete]), initial=0.0))
             for m in TOLERANCE}
 
-  return {"n": int(len(f["index"])), "index": f["index"],
+  return {"n": int(len(f["index"])),
           "sensitive": [int(i) for i in f["index"][sensitive]],
           "window_differs": [int(i) for i in f["index"][differs]],
           "robust_differs": [int(i) for i in f["index"][differs & ~sensitive]],
@@ -74,22 +74,24 @@ def compare(tables: dict[str, dict]) -> dict:
           "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
 
 
+def within(cmp: dict, metric: str) -> bool:
+  """The window moved ``metric`` no further than either shift did, or than its tolerance."""
+  d = cmp["max_diff"]
+  return d["window"][metric] <= max(d["shift+"][metric], d["shift-"][metric], TOLERANCE[metric])
+
+
 def passed(cmp: dict) -> bool:
   """0 overflows, and the window changes no more outcomes than the gentler 1 um shift, and
   moves no metric further than the shifts do (over the robust instances all complete)."""
-  d = cmp["max_diff"]
-  metrics_ok = all(d["window"][m] <= max(d["shift+"][m], d["shift-"][m], TOLERANCE[m])
-                   for m in TOLERANCE)
   return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
-          and metrics_ok)
+          and all(within(cmp, m) for m in TOLERANCE))
 
 
 def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
   d = cmp["max_diff"]
   rows = "\n".join(
       f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
-      f"{TOLERANCE[m]:g} | "
-      f"{'ok' if d['window'][m] <= max(d['shift+'][m], d['shift-'][m], TOLERANCE[m]) else 'EXCEEDED'} |"
+      f"{TOLERANCE[m]:g} | {'ok' if within(cmp, m) else 'EXCEEDED'} |"
       for m in TOLERANCE)
   return (
       f"# Window equivalence: {cfg.source}\n\n"

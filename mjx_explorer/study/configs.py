@@ -45,7 +45,7 @@ _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
 
 WINDOW: config_lib.Schema = {
     "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene); "
-                    "experimental, see docs/BENCHMARKS.md"),
+                    "opt-in, 16 passes the CPU equivalence sweep: docs/BENCHMARKS.md"),
     "window_every": Field("int", 20, lo=1, unit="control steps between refreshes")}
 """The wall window of the scene (``scene.SceneConfig.window``/``window_every``)."""
 
