@@ -4,9 +4,24 @@ The suite runs on two pytest-xdist workers (README). Modules whose tests compile
 are collected first, each module kept contiguous (so a module-scoped fixture is built once
 per worker), so that the last tests dealt out are short ones and both workers finish
 together. The order changes nothing a test checks: every test is independent.
+
+XLA compiles CPU code for the host's instruction set, and the regression oracles are compared
+as text, so the suite caps the instruction set at ``ORACLE_ISA`` (``--xla_cpu_max_isa``, set
+here before jax starts, inherited by the xdist workers and every subprocess a test starts):
+every x86-64 host with at least AVX2 then compiles the same program and rounds alike. A cap
+already in ``XLA_FLAGS`` wins (that is how the suite is checked under another ISA); the
+oracle tests then compare outcomes and metrics to stated tolerances instead of text
+(tests/oracle.py, tests/data/regression/README.md).
 """
 
-import mjx_explorer  # noqa: F401
+from mjx_explorer import _xla_flags  # importing the package also sets the fusion flag
+
+ORACLE_ISA = "AVX2"
+"""The instruction-set cap the regression oracles were made under."""
+
+_xla_flags.pin_isa(ORACLE_ISA)
+
+import mjx_explorer  # noqa: E402,F401
 
 HEAVY_FIRST = ("test_tune.py", "test_regression.py", "test_notebooks.py", "test_window.py",
                "test_relaxed.py", "test_rollout.py", "test_cli.py", "test_scene.py",
