@@ -385,6 +385,12 @@ def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:
   Editing ``geom_pos`` of a compiled C model is not enough: MuJoCo C builds the bounding
   volume hierarchy of static world geoms at compile time, so the maze is compiled in.
   """
+  return c_spec(config, world).compile()
+
+
+def c_spec(config: SceneConfig, world: World) -> mujoco.MjSpec:
+  """The ``MjSpec`` that ``c_model`` compiles (one instance's maze in place), to extend
+  before compiling (``loop.backend_c`` adds a contact sensor)."""
   spec = mujoco.MjSpec.from_string(mjcf(config))
   idx = ids(config)
   names = [f"wall{i}" for i in range(config.n_slots)] + [f"screw{i}" for i in range(config.n_clutter)]
@@ -402,7 +408,7 @@ def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:
     geom.friction = np.asarray(world.geom_friction[g], float)
     geom.solref = np.asarray(world.geom_solref[g], float)
     geom.solimp = np.asarray(world.geom_solimp[g], float)
-  return spec.compile()
+  return spec
 
 
 def stack(worlds: Sequence[World]) -> World:
