@@ -30,6 +30,9 @@ from pathlib import Path
 
 import pytest
 
+import conftest
+import oracle_compare
+from mjx_explorer import _xla_flags
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
 
@@ -39,6 +42,9 @@ SWEEP = ROOT / "examples" / "sweep_small.toml"
 TUNE = ROOT / "examples" / "tune_small.toml"
 CENSUS_ARGS = ["--per-shipped", "2", "--n-gen", "4", "--seed", "1"]
 CHUNK = 32
+EXACT = (_xla_flags.max_isa() == conftest.ORACLE_ISA
+         and _xla_flags.effective_isa() == conftest.ORACLE_ISA)
+"""Whether this process compiles for the oracles' ISA: compare text, else tolerances."""
 
 
 def _lines(path: Path) -> list[str]:
@@ -81,7 +87,34 @@ def test_sweep_first_chunk_reproduces_rows_0_to_31(tmp_path):
   assert cli.main(["sweep", str(_sweep_config(tmp_path, CHUNK)), "--out", str(out),
                    "--quiet"]) == 0
   after = _stored_columns(_lines(out / "results.csv"), next(csv.reader(before[:1])))
-  assert after == before[:1 + CHUNK]
+  if EXACT:
+    assert after == before[:1 + CHUNK]
+  else:  # another instruction set: the stated tolerances (tests/oracle_compare.py)
+    assert oracle_compare.differences(oracle_compare.rows(before[:1 + CHUNK]),
+                                      oracle_compare.rows(after)) == []
+
+
+def test_oracle_instruction_set_is_pinned():
+  """The cause of the cross-machine failure (issue 26): XLA compiles for the host's ISA, so an
+  unpinned run on an AVX-512 host and one on an AVX2 host round differently (README there).
+  The suite pins the oracle's ISA unless the caller chose another cap."""
+  assert _xla_flags.max_isa() is not None
+  if _xla_flags.max_isa() == conftest.ORACLE_ISA:
+    assert EXACT == (_xla_flags.effective_isa() == conftest.ORACLE_ISA)
+
+
+def test_tolerances_can_fail():
+  """The tolerance comparison on hand-made tables: a shifted CT, four flipped outcomes and a
+  force offset on every row each break it; rounding-level noise does not."""
+  base = [{"index": str(i), "maze": "m", "outcome": "success", "ct": "10.0", "ed": "0.5",
+           "f_avg": "5.0", "f_peak": "9.0", "dx_max": "0.02"} for i in range(32)]
+  diff = oracle_compare.differences
+  assert diff(base, [dict(r, f_avg="5.0000001") for r in base]) == []
+  assert diff(base, [dict(r, ct="10.2") if r["index"] == "3" else r for r in base])
+  flipped = [dict(r, outcome="error") if int(r["index"]) < 4 else r for r in base]
+  assert diff(base, flipped) and diff(base, flipped[:-1])
+  assert diff(base, [dict(r, f_avg="5.5") for r in base])
+  assert diff(base, flipped[:3] + base[3:]) == []
 
 
 def test_sweep_plans_every_instance_as_before():
@@ -123,10 +156,16 @@ def test_full_sweep_is_text_identical(tmp_path):
   assert cli.main(["sweep", str(SWEEP), "--out", str(out), "--quiet"]) == 0
   before = _lines(DATA / "sweep_small_results.csv")
   after = _stored_columns(_lines(out / "results.csv"), next(csv.reader(before[:1])))
-  assert after == before
+  if EXACT:
+    assert after == before
+  else:
+    assert oracle_compare.differences(oracle_compare.rows(before),
+                                      oracle_compare.rows(after)) == []
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not EXACT, reason="text oracle of the oracles' ISA only (a tuning "
+                    "history has no outcome table to compare to tolerances)")
 def test_full_tune_history_is_text_identical_but_wall_time(tmp_path):
   out = tmp_path / "out"
   assert cli.main(["tune", str(TUNE), "--out", str(out), "--quiet"]) == 0
@@ -135,6 +174,7 @@ def test_full_tune_history_is_text_identical_but_wall_time(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not EXACT, reason="text oracle of the oracles' ISA only")
 def test_full_census_is_text_identical_but_seconds(tmp_path):
   out = tmp_path / "out"
   subprocess.run([sys.executable, str(ROOT / "scripts" / "census.py"), "census", "--out",

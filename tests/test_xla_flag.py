@@ -60,3 +60,36 @@ def test_seven_dof_batched_step_stays_fast():
   rate = 16 * 100 / (time.perf_counter() - t0)
   # 200: five times the flagless rate, with room for the suite's second worker on the core.
   assert rate > 200.0, f"{rate:.0f} env-steps/s: the CPU flag is not in force"
+
+
+_ROUNDING = """
+import jax, jax.numpy as jnp, numpy as np
+x = jnp.asarray(np.random.default_rng(0).standard_normal(1100).astype(np.float32))
+print(np.asarray(jax.jit(lambda x: jnp.dot(x[:1000].reshape(10, 100), x[1000:]))(x)).tobytes().hex())
+"""
+
+
+def test_instruction_set_decides_the_rounding():
+  """The cause of issue 26's cross-machine failure, shown on one host: the same jitted
+  float32 program under two ISA caps gives other bits (FMA and the vector width change the
+  order of the sums), and under one cap it is repeatable. Hence the suite's pin
+  (conftest.ORACLE_ISA) and the tolerance path of tests/oracle_compare.py."""
+  if _xla_flags.host_isa() not in ("AVX2",) + _xla_flags.ISA_LEVELS[3:]:
+    pytest.skip("host below AVX2: the AVX2 cap cannot be reached")
+  out = {isa: _run(_ROUNDING, XLA_FLAGS=f"{_xla_flags.ISA_FLAG}={isa}", JAX_PLATFORMS="cpu")
+         for isa in ("SSE4_2", "AVX2")}
+  again = _run(_ROUNDING, XLA_FLAGS=f"{_xla_flags.ISA_FLAG}=AVX2", JAX_PLATFORMS="cpu")
+  assert all(o.returncode == 0 for o in (*out.values(), again)), [o.stderr for o in out.values()]
+  assert out["SSE4_2"].stdout != out["AVX2"].stdout
+  assert again.stdout == out["AVX2"].stdout
+
+
+def test_isa_helpers():
+  assert _xla_flags.max_isa("--a --xla_cpu_max_isa=avx --xla_cpu_max_isa=AVX2") == "AVX2"
+  assert _xla_flags.max_isa("--a") is None
+  info = "processor: 0\nflags\t\t: fpu sse4_2 avx avx2 fma\n"
+  assert _xla_flags.host_isa(info) == "AVX2"
+  assert _xla_flags.host_isa("flags : sse4_2 avx avx2\n") == "AVX"  # AVX2 needs FMA too
+  assert _xla_flags.host_isa("no flags line") is None
+  with pytest.raises(ValueError, match="xla_cpu_max_isa"):
+    _xla_flags.pin_isa("AVX3")
