@@ -130,11 +130,6 @@ def _scalar_metrics(met: dict, i: int) -> dict:
   return out
 
 
-def default_duration(length: float, v_explore: float) -> float:
-  """Episode limit: three times the optimal completion time, at least 30 s."""
-  return max(30.0, math.ceil(3.0 * length / v_explore / 5.0) * 5.0)
-
-
 MAX_PLOTTED = 8
 """Instances one trajectory figure shows; a larger run writes no plot and says why."""
 LANE_BYTES = 2 * 2**20
@@ -150,7 +145,7 @@ RUN_FLAGS: config_lib.Schema = {
     "noise": config_lib.Field("num", None, nonneg=True, unit="N m"),
     "window": config_lib.Field("int", 0, lo=0, unit="wall slots"),
     "window_every": config_lib.Field("int", 20, lo=1, unit="control steps")}
-"""The numeric flags of ``run`` (``config.check_flags``; contact flags: ``contact.check``)."""
+"""The numeric flags of ``run`` (``config.check_flags``; world-field flags: ``fields.check``)."""
 
 
 def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
@@ -188,16 +183,15 @@ def cmd_run(args: argparse.Namespace) -> int:
   for p in profiles:
     if p not in params_lib.PROFILES:
       raise UserError(f"--profile {p}: unknown profile (choose high, low, self-tuning or all)")
-  from mjx_explorer.world import contact as contact_lib
-  contact = {"friction": args.friction, "solref_timeconst": args.solref_timeconst,
-             "solref_dampratio": args.solref_dampratio}
+  from mjx_explorer.world import fields as fields_lib
+  world = {f.name: getattr(args, f.name) for f in fields_lib.TABLE}  # run_args: a flag each
+  for f in fields_lib.TABLE:
+    problem = None if world[f.name] is None else f.problem(world[f.name])
+    if problem:
+      raise UserError(f"{f.flag} {world[f.name]:g}: {problem}")
   try:
-    contact_lib.check(**contact)
-  except ValueError as err:
-    field, problem = str(err).split(": ", 1)
-    raise UserError(f"--{field.replace('_', '-')} {contact[field]}: {problem}") from None
-  try:
-    geometry = scenes_lib.apply_instance(instances_lib.Instance(args.maze), scene).geometry()
+    geometry = scenes_lib.apply_instance(instances_lib.Instance(args.maze, **world),
+                                         scene).geometry()
   except maze_lib.MazeError as err:
     raise UserError(f"{args.scene + ': ' if scene else ''}{err}") from None
   for name, v in overrides.items():  # a field the planner or robot does not read: refused
@@ -234,9 +228,10 @@ def cmd_run(args: argparse.Namespace) -> int:
       lateral = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_LATERAL, BATCH_LATERAL))
       heading = 0.0 if args.batch == 1 else float(rng.uniform(-BATCH_HEADING, BATCH_HEADING))
       instances.append(scenes_lib.apply_instance(instances_lib.Instance(
-          args.maze, lateral, heading, seed=args.seed * 100003 + b, **contact), scene))
+          args.maze, lateral, heading, seed=args.seed * 100003 + b, **world), scene))
   v = float(param_sets[0].v_explore)
-  duration = default_duration(geometry.length, v) if args.duration is None else args.duration
+  duration = (instances_lib.time_limit(geometry.length, v) if args.duration is None
+              else args.duration)
   scene_cfg = instances_lib.scene_for(instances, robot=args.robot, window=args.window,
                                       window_every=args.window_every)
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
@@ -258,7 +253,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
   out.mkdir(parents=True, exist_ok=True)
   result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,
-            "optimal_length": geometry.length, "contact": contact_lib.values(**instances[0].contact),
+            "optimal_length": geometry.length,
+            "contact": fields_lib.contact_values(**instances[0].contact),
+            "world": instances[0].world,
             "duration_limit": duration, "profiles": {}}
   rows = []
   for j, p in enumerate(profiles):

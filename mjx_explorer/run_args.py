@@ -1,11 +1,20 @@
 """The flags of ``mjx-explorer run`` (``add``), kept apart from ``cli`` so the command module
-stays one screen of dispatch; their checks are ``cli.RUN_FLAGS`` and ``contact.check``."""
+stays one screen of dispatch; their checks are ``cli.RUN_FLAGS`` and ``fields.check`` (one
+flag per world field of ``fields.TABLE``)."""
 
 from __future__ import annotations
 
 import argparse
 
 from mjx_explorer import params as params_lib
+from mjx_explorer.world import fields as fields_lib
+
+
+def world_help(f: fields_lib.WorldField) -> str:
+  """The help of a world field's flag: what it is, its unit, default and physical range."""
+  unit = "" if f.unit == "-" else f", {f.unit}"
+  default = "the maze's own" if f.nominal is None else f"{f.nominal:g}"
+  return f"{f.help}{unit} (default {default}; range {f.range_text()})"
 
 
 def add(p: argparse.ArgumentParser) -> None:
@@ -23,12 +32,8 @@ def add(p: argparse.ArgumentParser) -> None:
   p.add_argument("--seed", type=int, default=0,
                  help="seed (>= 0) of the --batch starts and sensor noise (default 0)")
   p.add_argument("--noise", type=float, default=None, help="joint torque noise std, N m")
-  p.add_argument("--friction", type=float, default=None,
-                 help="sliding friction of every contact pair (default 0.4, PLA on PLA)")
-  p.add_argument("--solref-timeconst", type=float, default=None,
-                 help="contact solref time constant, s (default 0.02; >= 0.002)")
-  p.add_argument("--solref-dampratio", type=float, default=None,
-                 help="contact solref damping ratio (default 1)")
+  for f in fields_lib.TABLE:
+    p.add_argument(f.flag, dest=f.name, type=float, default=None, help=world_help(f))
   p.add_argument("--scene", help="scene preset TOML (scenes/nominal.toml, scenes/calibrated.toml): "
                                  "world and sensing values; the flags, --params and --set win")
   p.add_argument("--window", type=int, default=0,

@@ -64,7 +64,6 @@ def main(argv=None) -> int:
 
   choose_gl(args.gl)
   import mjx_explorer  # noqa: F401  (the XLA CPU flag before jax starts)
-  from mjx_explorer import cli
   from mjx_explorer import params
   from mjx_explorer.loop import rollout
   from mjx_explorer.study import instances as instances_lib
@@ -75,10 +74,10 @@ def main(argv=None) -> int:
     print(f"make_video: skipped: {why}", file=sys.stderr)
     return 1 if args.strict else 0
 
-  inst = instances_lib.Instance(args.maze, args.lateral, args.heading, None, args.seed)
+  inst = instances_lib.Instance(args.maze, args.lateral, args.heading, seed=args.seed)
   p = params.make(args.profile)
   geometry = instances_lib.geometry(args.maze)
-  duration = args.duration or cli.default_duration(geometry.length, float(p.v_explore))
+  duration = args.duration or instances_lib.time_limit(geometry.length, float(p.v_explore))
   cfg = rollout.RolloutConfig(scene=instances_lib.scene_for([inst], robot=args.robot),
                               duration=duration)
   every = max(int(round(args.speed / args.fps / cfg.dt)), 1)

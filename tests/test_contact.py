@@ -18,6 +18,7 @@ from mujoco import mjx
 
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import contact as contact_lib
+from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import scene
 
 F_NORMAL = 20.0   # N, pushed into the wall
@@ -142,8 +143,8 @@ CONTACT_FIELDS = {"friction": (0.2, 0.8), "solref_timeconst": (0.005, 0.05),
 
 def test_every_contact_field_of_make_world_is_covered_here():
   """A new per-instance contact field must join CONTACT_FIELDS (and so the test below)."""
-  assert set(CONTACT_FIELDS) == set(contact_lib.KEYS)
-  assert set(CONTACT_FIELDS) == set(contact_lib.values())
+  assert set(CONTACT_FIELDS) == set(fields_lib.CONTACT_KEYS)
+  assert set(CONTACT_FIELDS) == set(fields_lib.contact_values())
 
 
 @pytest.mark.parametrize("field", sorted(CONTACT_FIELDS))
@@ -163,4 +164,4 @@ def test_every_contact_field_changes_the_simulation(field):
 ])
 def test_values_mujoco_would_not_honour_are_refused(contact, field):
   with pytest.raises(ValueError, match=f"^{field}:"):
-    contact_lib.check(**contact)
+    fields_lib.check_all(contact)

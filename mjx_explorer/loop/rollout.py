@@ -169,7 +169,7 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
     motion = jnp.concatenate([plan.x_des - state.planner.x_des, jnp.zeros(1)])
     basis = impedance.motion_basis(motion, state.basis)
     k_c, d_c = stage.stiffness(basis, params.k_max, params.k_min, params.zeta)
-    x_des = jnp.concatenate([plan.x_des, world.x0[2:]])
+    x_des = jnp.concatenate([plan.x_des, world.z_des[None]])  # z: fields "floor_gap"
     # The energy ledger, and the tank's limit on the change of K (Params.tank; K_new if 0).
     k_c, energy, ledger = energy_lib.step(
         state.energy, params, k_c, d_c, x_des - x, motion / dt - tcp.v, motion, f_true, tcp.v,

@@ -4,7 +4,8 @@ Experiment 1 of Kato et al. 2022 (maze 1, Fig. 6; docs/FACTS.md): every profile 
 with the CT, ED, F_avg and dx_max of ``PAPER``. A candidate is one value of each factor (a
 world field of ``configs.WORLD_KEYS`` or a physics ``Params`` field) within its plausible
 range; it runs the three profiles from ``starts`` randomised starts each (the same starts
-and noise seeds for every candidate: common random numbers), and its distance is
+and noise seeds for every candidate: common random numbers; the world factors and their
+physical ranges are those of ``fields.TABLE``), and its distance is
 
   D = w_complete (1 - P_all) + sum_m w_m mean_profiles |mean_m - paper_m| / paper_m,
 
@@ -45,6 +46,7 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import stats
+from mjx_explorer.world import fields as fields_lib
 
 PAPER: dict[str, dict[str, float]] = {
     "high": {"ct": 31.0, "ed": 1.16, "f_avg": 23.0, "dx_max": 0.04},
@@ -148,11 +150,8 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
     instances_lib.geometry(c["maze"])
   except ValueError as err:
     raise error(source, "maze", str(err)) from None
-  family = {k: [*bounds[k]] for k in ("channel_width", "arc_scale") if k in bounds}
-  configs_lib.check_family([c["maze"]], {"channel_width": family.get("channel_width", []),
-                                         "arc_scale": family.get("arc_scale", [])}, source,
-                           {"channel_width": "factors.channel_width",
-                            "arc_scale": "factors.arc_scale"})
+  configs_lib.check_family([c["maze"]], {k: [*bounds.get(k, ())] for k in fields_lib.GEOMETRY_KEYS},
+                           source, {k: f"factors.{k}" for k in fields_lib.GEOMETRY_KEYS})
   scene = None
   if c["scene"] is not None:
     try:

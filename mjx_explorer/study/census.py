@@ -45,7 +45,8 @@ class Case:
   variant: int = 0           # 0 paper, 1 robust
 
   def instance(self) -> instances_lib.Instance:
-    return instances_lib.Instance(self.maze, self.lateral, self.heading, self.friction, self.seed)
+    return instances_lib.Instance(self.maze, self.lateral, self.heading, seed=self.seed,
+                                  friction=self.friction)
 
   def params(self) -> params_lib.Params:
     return params_lib.make(self.profile, noise_std=self.noise_std, variant=float(self.variant))

@@ -21,15 +21,14 @@ from mjx_explorer.config import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.study import input_limits
 from mjx_explorer.world import catalog
-from mjx_explorer.world import contact as contact_lib
+from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
 PLANNERS = ("paper", "robust", "switch")
 ESTIMATORS = ("grad", "es")
 OPTIMIZERS = ("adam", "sgd")
-WORLD_KEYS = contact_lib.KEYS + ("channel_width", "arc_scale")
-"""Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``instances.Instance``:
-the contact keywords of ``scene.make_world``, then the maze family of ``catalog.family``)."""
+WORLD_KEYS = fields_lib.KEYS
+"""Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``fields.TABLE``)."""
 CONTACT_KEYS = WORLD_KEYS  # the former name (it held the contact keys only)
 GEN_ANY = config_lib.GEN_ANY
 GENERATOR_KEYS = input_limits.GENERATOR_KEYS
@@ -38,10 +37,19 @@ GENERATOR_KEYS = input_limits.GENERATOR_KEYS
 _RANGE0 = Field("range", (0.0, 0.0))
 _LATERAL = Field("range", (0.0, 0.0), unit="m, start offset across the channel")
 _HEADING = Field("range", (0.0, 0.0), unit="deg, start heading offset")
+
+
+def _world_field(f: fields_lib.WorldField) -> Field:
+  """A world field's ``[world]`` key: a uniform range [lo, hi] (``WorldField.draw``)."""
+  nominal = ("each maze's own" if f.nominal is None else
+             f"the nominal {f.nominal:g}{'' if f.unit == '-' else ' ' + f.unit}")
+  return Field("range", None, positive=f.lo >= 0.0, unit=f"{f.unit}; {f.help}; physical "
+               f"range {f.range_text()}", absent=nominal)
+
+
 _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
           "lateral": _LATERAL, "heading": _HEADING,
-          **{k: Field("range", None, positive=True, absent="the nominal contact")
-             for k in CONTACT_KEYS}}
+          **{f.name: _world_field(f) for f in fields_lib.TABLE}}
 
 WINDOW: config_lib.Schema = {
     "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene); "
@@ -97,6 +105,7 @@ TUNE: config_lib.Schema = {
 
 
 @dataclasses.dataclass(frozen=True)
+@fields_lib.declare(Range | None)
 class SweepConfig:
   """A validated sweep config (see ``study.sweep`` and examples/sweep_small.toml).
 
@@ -111,13 +120,13 @@ class SweepConfig:
     random: ``(name, (lo, hi))``: uniform per instance.
     mazes: maze specs: shipped name, path, ``gen:<seed>`` or ``gen:*`` (one per instance).
     lateral: start offset range, m. heading: start heading range, deg.
-    friction: sliding-friction range of every contact pair, or None for contact.FRICTION.
     source: the file it came from (for messages).
     planner: ``"paper"``, ``"robust"`` or ``"switch"`` (``RolloutConfig.planner``; with
       ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
-    solref_timeconst, solref_dampratio, solimp_dmin, solimp_width: contact ranges (s, -,
-      -, m), or None for the nominal. channel_width, arc_scale: maze family ranges (m, -),
-      or None for each maze's own (``catalog.family``).
+    window, window_every: the wall window (``WINDOW``).
+    Then one attribute per world field of ``fields.TABLE`` (friction, solref_timeconst, ...,
+    floor_gap): its ``[world]`` range (lo, hi), or None for the nominal (each maze's own for
+    the family).
   """
 
   name: str
@@ -133,15 +142,8 @@ class SweepConfig:
   mazes: tuple[str, ...]
   lateral: Range
   heading: Range
-  friction: Range | None
   source: str = "<config>"
   planner: str = "paper"
-  solref_timeconst: Range | None = None
-  solref_dampratio: Range | None = None
-  solimp_dmin: Range | None = None
-  solimp_width: Range | None = None
-  channel_width: Range | None = None
-  arc_scale: Range | None = None
   window: int = 0
   window_every: int = 20
 
@@ -216,26 +218,21 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
     for v in world[k] or ():
       check_world_value(k, v, source, f"world.{k}")
   check_family(world["mazes"], {k: list(world[k] or ()) + list(dict(world_grid).get(k, ()))
-                                for k in ("channel_width", "arc_scale")}, source,
+                                for k in fields_lib.GEOMETRY_KEYS}, source,
                {k: ("grid." if k in dict(world_grid) else "world.") + k
-                for k in ("channel_width", "arc_scale")})
+                for k in fields_lib.GEOMETRY_KEYS})
   return SweepConfig(
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
-      world["mazes"], world["lateral"], world["heading"], world["friction"], source,
-      c["planner"], **{k: world[k] for k in WORLD_KEYS[1:]}, window=c["window"],
-      window_every=c["window_every"])
+      world["mazes"], world["lateral"], world["heading"], source, c["planner"],
+      window=c["window"], window_every=c["window_every"], **{k: world[k] for k in WORLD_KEYS})
 
 
 def check_world_value(key: str, v: float, source: str, field: str) -> None:
-  """One value of a world field: contact values as MuJoCo honours them, family values > 0."""
-  if key in contact_lib.KEYS:
-    try:
-      contact_lib.check(**{key: v})
-    except ValueError as err:
-      raise error(source, field, str(err).split(": ", 1)[1]) from None
-  elif not (config_lib.is_num(v) and v > 0):
-    raise error(source, field, f"must be a number > 0, got {v!r}")
+  """One value of a world field within its physical range (``fields.WorldField.problem``)."""
+  problem = fields_lib.BY_NAME[key].problem(v)
+  if problem:
+    raise error(source, field, problem)
 
 
 def check_family(mazes, values: Mapping[str, list], source: str,

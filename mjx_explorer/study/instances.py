@@ -1,8 +1,9 @@
 """Instances and their worlds: maze specs, start perturbations, contact and noise seeds.
 
 An ``Instance`` is one explorer in one world: a maze (shipped name, file path or
-``gen:<seed>`` for a generated maze), a start perturbation, the contact (friction and
-solref of every colliding pair) and the seed of its sensor noise. A ``Planned`` instance
+``gen:<seed>`` for a generated maze), a start perturbation, the seed of its sensor noise and
+one attribute per world field of ``fields.TABLE`` (the contact of every colliding pair, the
+maze family member, the floor gap; None: the nominal). A ``Planned`` instance
 adds its place in a study and its parameters. ``scene_for`` sizes the scene that holds a
 set of instances, ``worlds`` stacks their worlds.
 """
@@ -19,41 +20,46 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.world import catalog
-from mjx_explorer.world import contact as contact_lib
+from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import scene as scene_lib
 
 Generator = tuple[tuple[str, Any], ...]
 """Sorted keyword options of ``maze.generate`` for the ``gen:<seed>`` specs."""
 
-WORLD_KEYS = contact_lib.KEYS + ("channel_width", "arc_scale")
-"""Every per-instance world field of an ``Instance`` beyond maze, start and seed (sweep
-``[world]`` ranges and grid keys, scene presets)."""
-
-
 @dataclasses.dataclass(frozen=True)
+@fields_lib.declare(float | None)
 class Instance:
-  """One explorer's world. ``maze``: shipped name, path or ``gen:<seed>``."""
+  """One explorer's world. ``maze``: shipped name, path or ``gen:<seed>``.
+
+  Then one attribute per entry of ``fields.TABLE`` (after ``seed``, keyword arguments; None:
+  the field's nominal, the maze's own for the family): friction, solref_timeconst (s),
+  solref_dampratio, solimp_dmin, solimp_width (m), channel_width (m), arc_scale, floor_gap (m).
+  """
 
   maze: str
   lateral: float = 0.0      # m, start offset across the channel (+ = left)
   heading: float = 0.0      # deg, start heading offset
-  friction: float | None = None  # sliding friction of every contact (None: contact.FRICTION)
   seed: int = 0             # sensor-noise PRNG seed
-  solref_timeconst: float | None = None  # s, contact time constant (None: scene's nominal)
-  solref_dampratio: float | None = None  # contact damping ratio (None: scene's nominal)
-  solimp_dmin: float | None = None       # contact solimp dmin (None: contact.SOLIMP)
-  solimp_width: float | None = None      # m, contact solimp width (None: contact.SOLIMP)
-  channel_width: float | None = None     # m, maze family: free channel width (None: the maze's)
-  arc_scale: float | None = None         # maze family: arc radii scale, length kept (None: 1)
+
+  @property
+  def world(self) -> dict[str, float | None]:
+    """Every world field's value (``fields.KEYS``; None: the nominal)."""
+    return {k: getattr(self, k) for k in fields_lib.KEYS}
 
   @property
   def contact(self) -> dict[str, float | None]:
-    """The contact keywords of ``scene.make_world`` (``contact.KEYS``)."""
-    return {k: getattr(self, k) for k in contact_lib.KEYS}
+    """The contact keywords of ``scene.make_world`` (``fields.CONTACT_KEYS``)."""
+    return {k: getattr(self, k) for k in fields_lib.CONTACT_KEYS}
+
+  @property
+  def make_world_kwargs(self) -> dict[str, float | None]:
+    """Every keyword of ``scene.make_world`` it sets (``fields.MAKE_WORLD_KEYS``)."""
+    return {k: getattr(self, k) for k in fields_lib.MAKE_WORLD_KEYS}
 
   def geometry(self, generator: Generator = ()):
     """The geometry of this instance's maze (its family member: ``catalog.family``)."""
-    return catalog.geometry(self.maze, generator, self.channel_width, self.arc_scale)
+    return catalog.geometry(self.maze, generator,
+                            **{k: getattr(self, k) for k in fields_lib.GEOMETRY_KEYS})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,8 +110,10 @@ def clutter_slots(specs: Iterable[str], generator: Generator = ()) -> int:
 
 def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Generator = (),
               **options) -> scene_lib.SceneConfig:
-  """The smallest scene config that holds every instance's maze."""
+  """The smallest scene config that holds every instance's maze (a floor where one sets
+  ``floor_gap``)."""
   mazes = {i.maze for i in instances}
+  options.setdefault("floor", any(i.floor_gap is not None for i in instances))
   return scene_lib.SceneConfig(robot=robot, n_walls=wall_slots(mazes, generator=generator),
                                n_clutter=clutter_slots(mazes, generator), **options)
 
@@ -114,7 +122,8 @@ def worlds(config: scene_lib.SceneConfig, instances: Sequence[Instance],
            generator: Generator = ()) -> scene_lib.World:
   """Stacked worlds of a batch of instances."""
   return scene_lib.stack([
-      scene_lib.make_world(config, i.geometry(generator), i.lateral, i.heading, **i.contact)
+      scene_lib.make_world(config, i.geometry(generator), i.lateral, i.heading,
+                           **i.make_world_kwargs)
       for i in instances])
 
 

@@ -55,7 +55,7 @@ def load_replay(spec: str) -> Replay:
     raise UserError(f"--replay {spec}: index {index} not in {path} ({len(results.lines)} rows)")
   row = dict(zip(results.header, results_lib.parse_line(results.lines[index])))
   inst = instances_lib.Instance(row["maze"], float(row["lateral"]), float(row["heading"]),
-                                seed=int(row["seed"]),
+                                seed=int(row["seed"]),  # a column added since: the nominal
                                 **{k: float(row[k]) if row.get(k) else None for k in WORLD_KEYS})
   values = tuple((k, float(np.float32(row[k]))) for k in params_lib.FIELDS)
   planned = instances_lib.Planned(index, inst, values, cell=int(row["cell"]),
@@ -63,7 +63,8 @@ def load_replay(spec: str) -> Replay:
   s = man["scene"]
   scene = scene_lib.SceneConfig(robot=s["robot"], n_walls=int(s["n_walls"]),
                                 n_clutter=int(s["n_clutter"]), window=config.window,
-                                window_every=config.window_every)  # a windowed sweep's too
+                                window_every=config.window_every,  # a windowed sweep's too
+                                floor=bool(s.get("floor", False)))
   return Replay(path, index, config, scene, planned, row, man.get("devices"))
 
 

@@ -26,14 +26,18 @@ from mjx_explorer.config import UserError
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.study import integrity
 from mjx_explorer.study.configs import SweepConfig
+from mjx_explorer.world import fields as fields_lib
 
 FORMAT = "mjx-explorer-sweep/2"  # 2: contact fields (walls at the instance friction)
 
-WORLD_COLUMNS = ("solref_timeconst", "solref_dampratio", "solimp_dmin", "solimp_width",
-                 "channel_width", "arc_scale")
-INSTANCE_COLUMNS = ("index", "chunk", "cell", "maze", "lateral", "heading", "friction",
-                    "seed") + WORLD_COLUMNS
-"""An empty world cell means the scene's nominal value (the maze's own, for the family)."""
+WORLD_COLUMNS = tuple(f.column for f in fields_lib.TABLE)
+"""One column per world field (``fields.TABLE``); an empty cell means the nominal value (the
+maze's own, for the family)."""
+INSTANCE_COLUMNS = (("index", "chunk", "cell", "maze", "lateral", "heading")
+                    + tuple(f.column for f in fields_lib.FIRST) + ("seed",)
+                    + tuple(f.column for f in fields_lib.LATER))
+"""The instance columns: friction (a ``first`` field) sits before ``seed`` where it always
+has, every later world field after it, a new one last."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -85,10 +89,11 @@ def metric_cells(met: Mapping[str, np.ndarray], lane: int) -> list[str]:
 def instance_cells(p) -> list[str]:
   """The instance and ``Params`` cells of a planned instance (``instances.Planned``)."""
   inst = p.instance
+  world = lambda fs: ["" if getattr(inst, f.name) is None else repr(getattr(inst, f.name))
+                      for f in fs]
   cells = [str(p.index), str(p.chunk), str(p.cell), inst.maze, repr(inst.lateral),
-           repr(inst.heading), "" if inst.friction is None else repr(inst.friction),
-           str(inst.seed)]
-  cells += ["" if getattr(inst, k) is None else repr(getattr(inst, k)) for k in WORLD_COLUMNS]
+           repr(inst.heading), *world(fields_lib.FIRST), str(inst.seed),
+           *world(fields_lib.LATER)]
   return cells + [str(np.float32(p.values[k])) for k in params_lib.FIELDS]
 
 
@@ -222,7 +227,9 @@ def manifest(config: SweepConfig, scene) -> dict:
   (``integrity``), checked on resume and replay."""
   return {"format": FORMAT, "config_hash": config.hash, "config": config.to_dict(),
           "source": config.source, "n_chunks": config.n_chunks,
-          "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter},
+          # floor only where set: the manifests of sweeps without one stay as they were
+          "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter,
+                    **({"floor": True} if scene.floor else {})},
           "columns": list(columns()), "devices": devices(),
           "inputs": integrity.inputs(config.to_dict())}
 

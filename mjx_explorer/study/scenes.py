@@ -1,7 +1,8 @@
 """Scene presets: the physics and sensing a study runs in, as one TOML file (``--scene``).
 
-A preset names values of the per-instance world fields (``configs.WORLD_KEYS``: contact
-friction, solref, solimp, the maze family's channel width and arc scale) and of the
+A preset names values of the per-instance world fields (``fields.TABLE``, each under its
+``preset_key``: contact friction, solref, solimp, the maze family's channel width and arc
+scale, the floor gap) and of the
 ``Params`` fields that model the robot rather than the method (sensing noise, filter,
 bias, latency, joint friction, ...). ``run``, ``sweep`` and ``tune`` take ``--scene FILE``;
 the config or the command line wins over the preset wherever both set a value.
@@ -30,6 +31,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.config import UserError, error
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import instances as instances_lib
+from mjx_explorer.world import fields as fields_lib
 
 TOP = ("name", "description", "world", "params", "fit")
 METHOD_FIELDS = ("k_max", "k_min", "variant", "reading")
@@ -57,14 +59,16 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
   for k in ("world", "params", "fit"):
     if not isinstance(data.get(k, {}), Mapping):
       raise error(source, k, "expected a table")
-  world = dict(data.get("world", {}))
-  for k, v in world.items():
-    if k not in configs_lib.WORLD_KEYS:
+  keys = {f.preset_key: f.name for f in fields_lib.TABLE}
+  world = {}
+  for k, v in dict(data.get("world", {})).items():
+    if k not in keys:
       raise error(source, f"world.{k}", f"unknown world field (expected "
-                  f"{', '.join(configs_lib.WORLD_KEYS)})")
+                  f"{', '.join(keys)})")
     if not config_lib.is_num(v):
       raise error(source, f"world.{k}", f"must be a number, got {v!r}")
-    configs_lib.check_world_value(k, float(v), source, f"world.{k}")
+    configs_lib.check_world_value(keys[k], float(v), source, f"world.{k}")
+    world[keys[k]] = v
   params = dict(data.get("params", {}))
   for k, v in params.items():
     if k in METHOD_FIELDS or k == "profile":

@@ -51,6 +51,7 @@ from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import sharding
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.study.configs import GEN_ANY, WORLD_KEYS, SweepConfig, load_sweep, parse_sweep
+from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import maze as maze_lib
 
 Config = SweepConfig
@@ -67,10 +68,11 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   """Instance ``i`` of the sweep, from ``default_rng([seed, i])`` alone.
 
   Draw order (fixed whatever the config holds): noise seed, generated-maze seed, lateral,
-  heading, friction, then the ``[random]`` parameters in listing order, then the other world
-  fields in ``WORLD_KEYS`` order (solref, solimp, maze family: after the others, so that
-  configs without them draw what they drew before they existed). A world field of [grid]
-  replaces its draw. Parameter
+  heading, the ``first`` world fields of ``fields.TABLE`` (friction), then the ``[random]``
+  parameters in listing order, then every later world field in table order (solref, solimp,
+  maze family, floor gap: a new field is drawn last, so that configs without it draw what
+  they drew before it existed). Every world field consumes its draw, range or not
+  (``WorldField.draw``); a world field of [grid] replaces its draw. Parameter
   precedence: defaults < profile (params or grid) < [params] < [grid] < [random].
   """
   rng = np.random.default_rng([config.seed, i])
@@ -78,15 +80,12 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   maze_seed = int(rng.integers(0, 2**31 - 1))
   lateral = float(rng.uniform(*config.lateral))
   heading = float(rng.uniform(*config.heading))
-  friction = float(rng.uniform(*(config.friction or (0.0, 1.0))))
+  world = {f.name: f.draw(rng, getattr(config, f.name)) for f in fields_lib.FIRST}
   drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in config.random}
-  world = {k: float(rng.uniform(*(getattr(config, k) or (0.0, 1.0)))) for k in WORLD_KEYS[1:]}
-  world = {k: v if getattr(config, k) is not None else None for k, v in world.items()}
+  world.update({f.name: f.draw(rng, getattr(config, f.name)) for f in fields_lib.LATER})
   cell = i % config.n_cells
   combo, spec = config.cell(cell)
-  world.update({k: float(v) for k, v in combo.items() if k in WORLD_KEYS[1:]})
-  if "friction" in combo:
-    friction = float(combo["friction"])
+  world.update({k: float(v) for k, v in combo.items() if k in WORLD_KEYS})
   fixed = dict(config.params)
   profile = combo.get("profile", fixed.get("profile"))
   values = _defaults()
@@ -96,9 +95,7 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   values.update(drawn)
   values = {k: float(np.float32(values[k])) for k in params_lib.FIELDS}
   maze = f"gen:{maze_seed}" if spec == GEN_ANY else spec
-  has_friction = config.friction is not None or "friction" in combo
-  inst = instances_lib.Instance(maze, lateral, heading, friction if has_friction else None,
-                                noise_seed, **world)
+  inst = instances_lib.Instance(maze, lateral, heading, noise_seed, **world)
   return instances_lib.Planned(i, inst, tuple(values.items()), cell=cell,
                                chunk=i // config.chunk)
 

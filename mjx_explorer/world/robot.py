@@ -133,7 +133,7 @@ def dh_frame(a: float, d: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
   return pos, quat
 
 
-def _panda_body_xml() -> str:
+def _panda_body_xml(peg_conaffinity: int = 0) -> str:
   close = []
   lines = ['<body name="link0" childclass="panda">',
            '  <geom type="capsule" size="0.06" fromto="0 0 0.03 0 0 0.11"/>']
@@ -149,42 +149,44 @@ def _panda_body_xml() -> str:
       lines.append(f'  <geom type="capsule" size="{radius}" fromto="{_f(p0)} {_f(p1)}"/>')
     close.append("</body>")
   lines.append(f'<body name="flange" pos="0 0 {FLANGE_D}">')
-  lines.append(_peg_xml(PEG_MASS, z=PEG_RADIUS + PEG_HALF_LENGTH))
+  lines.append(_peg_xml(PEG_MASS, z=PEG_RADIUS + PEG_HALF_LENGTH, conaffinity=peg_conaffinity))
   lines.append("</body>")
   lines.extend(close)
   lines.append("</body>")
   return "\n".join(lines)
 
 
-def _peg_xml(mass: float, z: float) -> str:
-  """The peg body: a capsule along its local z, the tool centre point at its centre."""
+def _peg_xml(mass: float, z: float, conaffinity: int = 0) -> str:
+  """The peg body: a capsule along its local z, the tool centre point at its centre.
+
+  ``conaffinity``: 0, or the floor's bit (``scene.FLOOR_BIT``) in a scene with a floor."""
   return (
       f'<body name="peg" pos="0 0 {z}">\n'
       f'  <inertial pos="0 0 0" mass="{mass}" diaginertia="1e-5 1e-5 1e-5"/>\n'
       f'  <geom name="peg" type="capsule" size="{PEG_RADIUS} {PEG_HALF_LENGTH}" '
-      f'contype="1" conaffinity="0" condim="3" '
+      f'contype="1" conaffinity="{conaffinity}" condim="3" '
       f'rgba="0.9 0.6 0.1 1" group="0"/>\n'
       f'  <site name="tcp" pos="0 0 0" size="0.004"/>\n'
       f'</body>')
 
 
-def panda() -> RobotSpec:
+def panda(peg_conaffinity: int = 0) -> RobotSpec:
   """The Franka Emika Panda with the paper's peg on its flange (7 torque-controlled joints)."""
   actuators = "\n".join(
       f'<motor name="tau{n}" joint="joint{n}" ctrlrange="{-t} {t}" ctrllimited="true"/>'
       for n, t in zip(range(1, 8), TAU_MAX))
   return RobotSpec(
-      kind="panda", body_xml=_panda_body_xml(), actuator_xml=actuators, n_dof=7,
+      kind="panda", body_xml=_panda_body_xml(peg_conaffinity), actuator_xml=actuators, n_dof=7,
       has_rotation=True, tau_max=TAU_MAX, tau_rate_max=TAU_RATE_MAX, friction=GAZ_FRICTION)
 
 
-def floating_peg(f_max: float = 200.0) -> RobotSpec:
+def floating_peg(f_max: float = 200.0, peg_conaffinity: int = 0) -> RobotSpec:
   """The peg on three Cartesian slide joints (x, y, z): qpos is the tool centre point."""
   joints = "\n".join(
       f'  <joint name="slide_{ax}" type="slide" axis="{v}" damping="0"/>'
       for ax, v in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1")))
   body = (f'<body name="carriage">\n{joints}\n'
-          f'{_peg_xml(FLOATING_PEG_MASS, z=0.0)}\n</body>')
+          f'{_peg_xml(FLOATING_PEG_MASS, z=0.0, conaffinity=peg_conaffinity)}\n</body>')
   actuators = "\n".join(
       f'<motor name="f{ax}" joint="slide_{ax}" ctrlrange="{-f_max} {f_max}" ctrllimited="true"/>'
       for ax in "xyz")
@@ -193,12 +195,12 @@ def floating_peg(f_max: float = 200.0) -> RobotSpec:
       has_rotation=False, tau_max=(f_max,) * 3, tau_rate_max=math.inf, friction=PEG_FRICTION)
 
 
-def get(kind: str) -> RobotSpec:
-  """``"panda"`` or ``"peg"``."""
+def get(kind: str, peg_conaffinity: int = 0) -> RobotSpec:
+  """``"panda"`` or ``"peg"``; ``peg_conaffinity``: the peg geom's (a scene's floor bit)."""
   if kind == "panda":
-    return panda()
+    return panda(peg_conaffinity)
   if kind == "peg":
-    return floating_peg()
+    return floating_peg(peg_conaffinity=peg_conaffinity)
   raise ValueError(f"robot: unknown robot {kind!r} (choose panda or peg)")
 
 

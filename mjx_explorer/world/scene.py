@@ -11,8 +11,14 @@ Only the peg collides with the maze: the peg has contype 1 / conaffinity 0, the 
 contype 0 / conaffinity 1, the clutter (screws) 1 / 1, the arm's capsules 0 / 0.
 
 Contact parameters (``contact.py``): every geom that can collide (the peg, the walls, the
-screws) carries the instance's friction and solref (``contact_fields``), so MuJoCo's
-combination rules leave them unchanged for every pair.
+screws, the floor) carries the instance's friction and solref (``contact_fields``), so
+MuJoCo's combination rules leave them unchanged for every pair.
+
+The floor (``SceneConfig.floor``, the world field ``floor_gap`` of ``fields.TABLE``): the
+maze's base plate as a plane at ``floor_z`` with contype ``FLOOR_BIT`` / conaffinity 0 and
+the peg's conaffinity ``FLOOR_BIT``, so it collides with the peg only (the screws' drag
+over the floor is their joint friction). Without it the model is the one of before the
+floor existed, the peg held ``PEG_CLEARANCE`` above a floor that is not there.
 """
 
 from __future__ import annotations
@@ -31,14 +37,19 @@ from mujoco import mjx
 from mjx_explorer.world import maze as maze_lib  # noqa: F401 (Geometry)
 from mjx_explorer import struct
 from mjx_explorer.world import contact
+from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import window as window_lib
 
 PARK_Z = window_lib.PARK_Z
 """Height of unused wall and clutter slots, m: far out of the peg's reach."""
 
-PEG_CLEARANCE = 0.002
-"""Gap between the peg's bottom and the maze floor, m (the peg is held, it does not slide on the floor)."""
+PEG_CLEARANCE = fields_lib.FLOOR_GAP
+"""Gap between the peg's bottom and the maze floor at the z set-point, m: the nominal
+``floor_gap`` (the peg is held, it does not slide on the floor)."""
+
+FLOOR_BIT = 2
+"""Collision bit of the floor: its contype and the peg's conaffinity (walls and screws lack it)."""
 
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
@@ -57,6 +68,8 @@ class SceneConfig:
       filled every ``window_every`` control steps with the K walls nearest the peg
       (``world.window``; the maze's walls are ``World.walls``).
     window_every: refresh period of the window, control steps.
+    floor: whether the model has the floor geom (the maze's base plate, colliding with the
+      peg): True where an instance sets ``floor_gap`` (``instances.scene_for``).
   """
 
   robot: str = "panda"
@@ -68,6 +81,7 @@ class SceneConfig:
   timestep: float = 0.001
   window: int = 0
   window_every: int = 20
+  floor: bool = False
 
   def __post_init__(self):
     if self.window < 0 or self.window_every < 1:
@@ -94,7 +108,7 @@ SCREW_YAW_ARMATURE = 1e-5    # kg m^2: the same for its 1e-6 kg m^2 yaw inertia
 
 def mjcf(config: SceneConfig) -> str:
   """The scene's MJCF: robot, parked wall slots and clutter slots."""
-  spec = robot_lib.get(config.robot)
+  spec = robot_lib.get(config.robot, peg_conaffinity=FLOOR_BIT if config.floor else 0)
   walls = []
   for i in range(config.n_slots):
     if config.wall_geom == "capsule":
@@ -122,6 +136,9 @@ def mjcf(config: SceneConfig) -> str:
         f'<geom name="screw{i}" type="capsule" size="0.004 0.015" euler="0 90 0" mass="{SCREW_MASS}" '
         f'contype="1" conaffinity="1" rgba="0.6 0.6 0.6 1"/>'
         f'</body>')
+  floor = ([f'<geom name="floor" type="plane" size="0 0 1" pos="0 0 {PARK_Z}" '
+            f'contype="{FLOOR_BIT}" conaffinity="0" rgba="0.85 0.85 0.8 1"/>']
+           if config.floor else [])
   nl = "\n"
   return f"""<mujoco model="mjx_explorer_{config.robot}">
   <compiler angle="radian" autolimits="true"/>
@@ -135,6 +152,7 @@ def mjcf(config: SceneConfig) -> str:
     {spec.body_xml}
     {nl.join(walls)}
     {nl.join(clutter)}
+    {nl.join(floor)}
   </worldbody>
   <actuator>
     {spec.actuator_xml}
@@ -159,11 +177,13 @@ class Ids:
   peg_geom: int
   peg_body: int
   tcp_site: int
+  floor_geom: int = -1   # -1: the scene has no floor
 
   @property
   def contact_geoms(self) -> tuple[int, ...]:
-    """Every geom that can collide: the peg, the wall slots, the screws."""
-    return (self.peg_geom, *self.wall_geoms, *self.screw_geoms)
+    """Every geom that can collide: the peg, the wall slots, the screws, the floor."""
+    floor = (self.floor_geom,) if self.floor_geom >= 0 else ()
+    return (self.peg_geom, *self.wall_geoms, *self.screw_geoms, *floor)
 
 
 @functools.lru_cache(maxsize=8)
@@ -177,7 +197,8 @@ def ids(config: SceneConfig) -> Ids:
       screw_bodies=tuple(b(f"screw{i}") for i in range(config.n_clutter)),
       screw_geoms=tuple(g(f"screw{i}") for i in range(config.n_clutter)),
       peg_geom=g("peg"), peg_body=b("peg"),
-      tcp_site=mujoco.mj_name2id(mc, mujoco.mjtObj.mjOBJ_SITE, "tcp"))
+      tcp_site=mujoco.mj_name2id(mc, mujoco.mjtObj.mjOBJ_SITE, "tcp"),
+      floor_geom=g("floor") if config.floor else -1)
 
 
 @struct.dataclass
@@ -197,6 +218,8 @@ class World:
     exit, exit_dir: (2,) exit point and direction; exit_halfwidth: scalar, m.
     length: optimal exploration distance of the maze (centre line), m.
     rot_des: (3, 3) desired peg orientation (vertical), world frame.
+    z_des: scalar, the z set-point of the tool centre point, m (``floor_gap`` above the
+      floor for the peg's bottom; x0's z unless the peg is pressed onto the floor).
     walls: the maze's walls (``window.Walls``) when the scene has a window, else None.
   """
 
@@ -219,6 +242,7 @@ class World:
   exit_halfwidth: jax.Array
   length: jax.Array
   rot_des: jax.Array
+  z_des: jax.Array
   walls: window_lib.Walls | None = None
 
 
@@ -231,20 +255,27 @@ def wall_fields(config: SceneConfig, geometry: maze_lib.Geometry) -> dict[str, n
   return window_lib.wall_fields(config.n_walls, config.wall_geom, geometry)
 
 
-def tcp_height(geometry: maze_lib.Geometry) -> float:
-  """z of the tool centre point (peg centre) so the peg's bottom clears the floor."""
-  return geometry.floor_z + PEG_CLEARANCE + robot_lib.PEG_RADIUS + robot_lib.PEG_HALF_LENGTH
+def tcp_height(geometry: maze_lib.Geometry, floor_gap: float | None = None) -> float:
+  """z of the tool centre point (peg centre) with the peg's bottom ``floor_gap`` above the
+  floor, m (None: ``PEG_CLEARANCE``)."""
+  gap = PEG_CLEARANCE if floor_gap is None else floor_gap
+  return geometry.floor_z + gap + robot_lib.PEG_RADIUS + robot_lib.PEG_HALF_LENGTH
 
 
 def start_pose(geometry: maze_lib.Geometry, lateral: float = 0.0,
-               heading_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-  """Start tool centre point (3,) and heading (2,): entry shifted sideways, heading turned."""
+               heading_deg: float = 0.0, floor_gap: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+  """Start tool centre point (3,) and heading (2,): entry shifted sideways, heading turned.
+
+  The peg starts ``floor_gap`` above the floor, or on it (gap 0) where ``floor_gap < 0``:
+  it is pressed down by the impedance from there, never started inside the floor."""
   e = np.asarray(geometry.entry_dir, float)
   normal = np.array([-e[1], e[0]])
   xy = np.asarray(geometry.entry, float) + lateral * normal
   c, s = math.cos(math.radians(heading_deg)), math.sin(math.radians(heading_deg))
   heading = np.array([c * e[0] - s * e[1], s * e[0] + c * e[1]])
-  return np.array([xy[0], xy[1], tcp_height(geometry)]), heading
+  start_gap = None if floor_gap is None else max(floor_gap, 0.0)
+  return np.array([xy[0], xy[1], tcp_height(geometry, start_gap)]), heading
 
 
 ROT_DOWN = np.diag([1.0, -1.0, -1.0])
@@ -297,20 +328,20 @@ def solve_ik(config: SceneConfig, x_target: np.ndarray, rot_target: np.ndarray =
 def contact_fields(config: SceneConfig, **contact_values: float | None) -> dict[str, np.ndarray]:
   """``geom_friction``, ``geom_solref`` and ``geom_solimp`` with one instance's contact values.
 
-  ``contact_values``: the keywords of ``contact.values`` (``contact.KEYS``).
+  ``contact_values``: the contact fields of ``fields.TABLE`` (``fields.CONTACT_KEYS``).
 
   Every colliding geom gets the same values, so MuJoCo's combination rules (max friction,
   solmix-weighted solref) leave them unchanged for every pair. ``None``: the nominal value.
 
   Raises:
-    ValueError: a value MuJoCo would not honour (``contact.check``).
+    ValueError: a value outside the field's physical range (``fields.check``).
   """
-  contact.check(**contact_values, timestep=config.timestep)
+  fields_lib.check_all(contact_values, timestep=config.timestep)
+  v = fields_lib.contact_values(**contact_values)
   mc = model(config)
   c = list(ids(config).contact_geoms)
   geom_friction, geom_solref = mc.geom_friction.copy(), mc.geom_solref.copy()
   geom_solimp = mc.geom_solimp.copy()
-  v = contact.values(**contact_values)
   geom_friction[c, 0] = v["friction"]
   geom_solref[c] = [v["solref_timeconst"], v["solref_dampratio"]]
   geom_solimp[c] = contact.solimp(v["solimp_dmin"], v["solimp_width"])
@@ -318,16 +349,27 @@ def contact_fields(config: SceneConfig, **contact_values: float | None) -> dict[
 
 
 def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float = 0.0,
-               heading_deg: float = 0.0, **contact_values: float | None) -> World:
+               heading_deg: float = 0.0, floor_gap: float | None = None,
+               **contact_values: float | None) -> World:
   """The per-instance world (numpy leaves) of one maze, one start perturbation and contact.
 
-  ``contact_values`` (``contact.KEYS``: friction, solref_timeconst s, solref_dampratio,
-  solimp_dmin, solimp_width m) set the contact of every colliding pair (``contact_fields``);
-  ``None`` or absent means the nominal value.
+  ``contact_values`` (``fields.CONTACT_KEYS``: friction, solref_timeconst s,
+  solref_dampratio, solimp_dmin, solimp_width m) set the contact of every colliding pair
+  (``contact_fields``); ``None`` or absent means the nominal value. ``floor_gap`` (m): the
+  peg's bottom above the floor at the z set-point (``z_des``); it needs a scene with a floor
+  (``SceneConfig.floor``), whose plane it puts at the maze's ``floor_z``.
+
+  Raises:
+    ValueError: a value outside its field's range, or ``floor_gap`` in a scene without floor.
   """
   mc = model(config)
   idx = ids(config)
-  x0, heading = start_pose(geometry, lateral, heading_deg)
+  if floor_gap is not None:
+    fields_lib.check("floor_gap", floor_gap, config.timestep)
+    if not config.floor:
+      raise ValueError("floor_gap: the scene has no floor (SceneConfig(floor=True))")
+  x0, heading = start_pose(geometry, lateral, heading_deg, floor_gap)
+  z_des = tcp_height(geometry, floor_gap)
   maze_walls = (window_lib.walls_of(geometry, config.n_walls, config.wall_geom)
                 if config.window else None)
   if maze_walls is None:
@@ -340,6 +382,8 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
   geom_size, geom_rbound = mc.geom_size.copy(), mc.geom_rbound.copy()
   geom_aabb = mc.geom_aabb.copy()
   body_pos = mc.body_pos.copy()
+  if idx.floor_geom >= 0:
+    geom_pos[idx.floor_geom] = [0.0, 0.0, geometry.floor_z]
   w = list(idx.wall_geoms)
   geom_pos[w], geom_quat[w], geom_size[w] = walls["pos"], walls["quat"], walls["size"]
   geom_rbound[w], geom_aabb[w] = walls["rbound"], walls["aabb"]
@@ -376,7 +420,8 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
       exit_dir=np.asarray(geometry.exit_dir, float),
       exit_halfwidth=np.asarray(geometry.exit_halfwidth, float),
       length=np.asarray(geometry.length, float),
-      rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy(), walls=maze_walls)
+      rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy(), z_des=np.asarray(z_des, float),
+      walls=maze_walls)
 
 
 def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:
@@ -403,6 +448,9 @@ def c_spec(config: SceneConfig, world: World) -> mujoco.MjSpec:
       geom.pos = np.asarray(world.geom_pos[g], float)
   for i, b in enumerate(idx.screw_bodies):
     spec.body(f"screw{i}").pos = np.asarray(world.body_pos[b], float)
+  if idx.floor_geom >= 0:
+    spec.geom("floor").pos = np.asarray(world.geom_pos[idx.floor_geom], float)
+    names, gids = names + ["floor"], gids + [idx.floor_geom]
   for name, g in zip(["peg"] + names, [idx.peg_geom] + gids):
     geom = spec.geom(name)
     geom.friction = np.asarray(world.geom_friction[g], float)
