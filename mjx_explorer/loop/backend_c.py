@@ -1,0 +1,366 @@
+"""MuJoCo C physics under the JAX controller and planner (``RolloutConfig.backend = "c"``).
+
+EXPERIMENTAL (issue 25): the trajectory equals MJX's in free space (tests/test_backend_c.py);
+the equivalence sweep over contact-rich runs (the wall window's criterion) is not yet run.
+
+What is computed where, per 1 ms control step of a batch of B instances:
+
+- **MuJoCo C** (``mujoco.batch.Batch``, persistent, on a thread pool): ``mj_step`` of every
+  instance on its own compiled model (``scene.c_spec``: its maze walls, clutter and contact
+  values compiled in, plus a net-force contact sensor on the peg). One step computes the
+  kinematics, ``cdof`` and ``subtree_com``, the bias forces ``qfrc_bias``, the contacts and
+  the constraint solution ``qfrc_constraint``, the sensor, then integrates (Euler). After
+  it, as after ``mjx.step``, ``qpos``/``qvel`` are the new state and the derived fields
+  those of the state the step started from (the loop's 1 ms of sensing latency).
+- **JAX** (one jitted call, vmapped over the batch): ``rollout.control_step`` itself, the
+  one controller, sensing and planner path, with two stages swapped: ``physics`` is the
+  identity (C steps afterwards) and ``true_force`` reads the contact sensor. Its
+  ``mjx.Data`` is assembled from the C fields (qpos, qvel, ctrl, site_xpos, site_xmat,
+  subtree_com, cdof, qfrc_bias, qfrc_constraint), so the tcp Jacobian is ``mjx.jac`` on
+  C's ``cdof``; float32, as in MJX. Out come the torque command (``ctrl``) and the joint
+  friction (``qfrc_applied``), and the controller state (planner, filter, delay line,
+  energy tank, metrics) that stays on the JAX side.
+- **Host** (Python): float64 C views -> JAX and back, once per step; the "all done?" test
+  every ``RolloutConfig.block`` steps; progress per segment.
+
+Every observable of the MJX rollout is there (the force estimate from joint torques with
+noise, bias, low-pass and delay; joint friction; metrics and outcomes; the energy ledger;
+the true contact force, from the sensor). Not supported, each refused in one line
+(``refusal``): the wall window, a custom physics stage, ``observe`` functions (they read
+MJX data), a device mesh, and the differentiable rollout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import time
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import mujoco.batch
+import numpy as np
+from mujoco import mjx
+
+from mjx_explorer import params as params_lib
+from mjx_explorer.loop import metrics as metrics_lib
+from mjx_explorer.loop import rollout as rollout_lib
+from mjx_explorer.world import robot as robot_lib
+from mjx_explorer.world import scene as scene_lib
+
+BACKENDS = ("mjx", "c")
+"""Physics backends of a rollout (``RolloutConfig.backend``)."""
+
+FIELDS = ("qpos", "qvel", "ctrl", "site_xpos", "site_xmat", "subtree_com", "cdof",
+          "qfrc_bias", "qfrc_constraint", "sensordata")
+"""MjData fields the JAX step reads from MuJoCo C (``sensordata``: the peg's contact sensor)."""
+
+SENSOR = "peg_contact"
+"""Name of the net-force contact sensor on the peg in the C models."""
+
+
+def check_backend(backend: str) -> None:
+  """Raises ValueError (one line) unless ``backend`` is one of ``BACKENDS``."""
+  if backend not in BACKENDS:
+    raise ValueError(f"backend: unknown {backend!r} (choose {' or '.join(BACKENDS)})")
+
+
+def refusal(cfg: rollout_lib.RolloutConfig, observe: Callable | None = None,
+            mesh: Any = None) -> str | None:
+  """Why the C backend cannot run ``cfg`` (one line), or None."""
+  if cfg.scene.window:
+    return ("backend 'c': the wall window (window > 0) is an MJX device-side optimisation; "
+            "the C models hold every wall (set window = 0)")
+  if cfg.stages.physics is not mjx.step:
+    return "backend 'c': the physics stage is MuJoCo C's mj_step; a custom physics stage is refused"
+  if observe is not None:
+    return ("backend 'c': observe functions read MJX data, which the C path does not keep; "
+            "trace with the default TraceRow (observe=None)")
+  if mesh is not None:
+    return "backend 'c': runs on the host's threads; a device mesh is refused (mesh=None)"
+  return None
+
+
+# ----------------------------------------------------------------------------- C models
+
+
+def c_model(config: scene_lib.SceneConfig, world: scene_lib.World) -> mujoco.MjModel:
+  """One instance's C model: ``scene.c_spec`` plus a contact sensor on the peg that reads
+  the net contact force in the world frame (3,), N, of every contact involving the peg."""
+  spec = scene_lib.c_spec(config, world)
+  spec.add_sensor(name=SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT,
+                  objtype=mujoco.mjtObj.mjOBJ_GEOM, objname="peg",
+                  # data: force; reduce: 3 = net force (world frame); one slot.
+                  intprm=[1 << int(mujoco.mjtConDataField.mjCONDATA_FORCE), 3, 1])
+  return spec.compile()
+
+
+_MODELS: dict[tuple, mujoco.MjModel] = {}
+
+
+def _world_key(config: scene_lib.SceneConfig, world: scene_lib.World) -> tuple:
+  h = hashlib.sha1()
+  for f in scene_lib.MODEL_FIELDS:
+    h.update(np.ascontiguousarray(np.asarray(getattr(world, f), np.float64)).tobytes())
+  return (config, h.hexdigest())
+
+
+def c_models(config: scene_lib.SceneConfig, worlds: scene_lib.World) -> list[mujoco.MjModel]:
+  """A C model per instance of a batch of worlds (cached by the worlds' model fields:
+  instances that differ only in their start share one)."""
+  n = np.shape(worlds.geom_pos)[0]
+  out = []
+  for i in range(n):
+    world = jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), worlds)
+    key = _world_key(config, world)
+    if key not in _MODELS:
+      if len(_MODELS) > 4096:
+        _MODELS.clear()
+      _MODELS[key] = c_model(config, world)
+    out.append(_MODELS[key])
+  return out
+
+
+# ----------------------------------------------------------------------------- JAX step
+
+
+def _sensor_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:
+  """The true contact force on the peg (3,), world frame, N: the C contact sensor (which
+  reports the force the peg exerts, hence the sign), carried in ``d.sensordata``."""
+  del m, peg_geom
+  return -d.sensordata[:3]
+
+
+def _hold(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+  """The physics stage of the C path: none here (MuJoCo C steps after the JAX call)."""
+  del m
+  return d
+
+
+def c_config(cfg: rollout_lib.RolloutConfig) -> rollout_lib.RolloutConfig:
+  """``cfg`` with the stages of the C path: physics -> identity, true force -> the sensor
+  (a swapped ``true_force``, e.g. a benchmark stub, is kept)."""
+  stages = cfg.stages
+  swaps = {"physics": _hold}
+  if stages.true_force is rollout_lib.stages_lib.DEFAULT.true_force:
+    swaps["true_force"] = _sensor_force
+  return dataclasses.replace(cfg, stages=dataclasses.replace(stages, **swaps))
+
+
+class Packer:
+  """A batched pytree as a few buffers, to cut the per-call cost of a jitted step.
+
+  A jitted call costs about 2 us per output leaf on the CPU (per input much less); the
+  controller state has some 45 leaves. ``pack`` concatenates the small leaves of each dtype
+  into one (B, n) buffer and leaves every leaf of more than ``big`` elements per instance
+  (the planner's position history) as it is, which donation then updates in place.
+  ``unpack`` inverts it, on jax or numpy buffers.
+  """
+
+  def __init__(self, example: Any, big: int = 256):
+    leaves, self.treedef = jax.tree_util.tree_flatten(example)
+    self.shapes = [tuple(np.shape(x)[1:]) for x in leaves]
+    self.dtypes = [np.dtype(x.dtype) for x in leaves]
+    groups: dict[Any, list[int]] = {}
+    for i, (shape, dtype) in enumerate(zip(self.shapes, self.dtypes)):
+      size = int(np.prod(shape, dtype=int))
+      groups.setdefault(("own", i) if size > big else ("dtype", dtype.str), []).append(i)
+    self.groups = list(groups.values())
+    self.own = {g[1] for g in groups if g[0] == "own"}
+
+  def pack(self, tree: Any) -> tuple:
+    leaves = jax.tree_util.tree_leaves(tree)
+    b = leaves[0].shape[0]
+    return tuple(leaves[g[0]] if g[0] in self.own else
+                 jnp.concatenate([leaves[i].reshape(b, -1) for i in g], axis=1)
+                 for g in self.groups)
+
+  def unpack(self, bufs: tuple) -> Any:
+    leaves = [None] * len(self.shapes)
+    for g, buf in zip(self.groups, bufs):
+      if g[0] in self.own:  # kept in its own shape: a reshape here costs XLA copies
+        leaves[g[0]] = buf
+        continue
+      off = 0
+      for i in g:
+        size = int(np.prod(self.shapes[i], dtype=int))
+        leaves[i] = buf[:, off:off + size].reshape((buf.shape[0],) + self.shapes[i])
+        off += size
+    return jax.tree_util.tree_unflatten(self.treedef, leaves)
+
+
+def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer) -> Callable:
+  """``(worlds, params, bufs, fields) -> (bufs, command, row)``, jitted.
+
+  One control step of the whole batch: ``rollout.control_step`` (vmapped) on an ``mjx.Data``
+  assembled from the C ``fields`` (a dict of ``FIELDS``, (B, ...) float64 or float32, and
+  ``time``, (B,) s), with the C path's stages (``c_config``). ``bufs``: the batched
+  ``rollout.State`` (with ``d = None``) packed by ``packer`` (donated); ``command``: (B,
+  2 n_dof), the torque command (``ctrl``) then the joint friction (``qfrc_applied``);
+  ``row``: the step's batched ``TraceRow`` if ``cfg.trace_every``, else None.
+  """
+  ccfg = c_config(cfg)
+  n = robot_lib.get(cfg.scene.robot).n_dof
+  dt = cfg.dt
+
+  def one(world, params, state, fields, slot):
+    template = mjx.make_data(m)
+    d = template.replace(
+        time=fields["time"].astype(template.time.dtype) + dt,  # the time the step reaches
+        **{k: fields[k].astype(getattr(template, k).dtype) for k in FIELDS if k != "sensordata"},
+        sensordata=fields["sensordata"].astype(template.qpos.dtype))
+    state, row = rollout_lib.control_step(ccfg, m, world, params, state.replace(d=d), slot)
+    command = jnp.concatenate([state.d.ctrl[:n], state.d.qfrc_applied[:n]])
+    return state.replace(d=None), command, row
+
+  def step(worlds, params, bufs, fields):
+    state = packer.unpack(bufs)
+    # One ring-buffer slot for the batch, as rollout.advance takes it (lockstep).
+    slot = state.planner.count[0] % state.planner.history.shape[1]
+    state, command, row = jax.vmap(
+        one, in_axes=(0, rollout_lib.params_axes(params), 0, 0, None))(
+            worlds, params, state, fields, slot)
+    return packer.pack(state), command, row if cfg.trace_every else None
+
+  return jax.jit(step, donate_argnums=2)
+
+
+def init_fn(cfg: rollout_lib.RolloutConfig) -> Callable:
+  """``(m, worlds, keys) -> State`` with ``d = None``: ``rollout.init_batch`` less its MJX
+  data (XLA drops the unused MJX forward)."""
+  def init(m, worlds, keys):
+    return rollout_lib.init_batch(cfg, m, worlds, keys).replace(d=None)
+  return jax.jit(init)
+
+
+# ----------------------------------------------------------------------------- runner
+
+
+@dataclasses.dataclass
+class Timing:
+  """Wall time of a run's parts, s: C physics, the JAX step (dispatch to result), the host's
+  copies between them; and the control steps run."""
+
+  physics: float = 0.0
+  jax: float = 0.0
+  host: float = 0.0
+  steps: int = 0
+
+
+class Runner:
+  """The C-backend counterpart of ``study.runner.Runner`` (same ``run`` and results).
+
+  ``nthread``: MuJoCo C threads (None: ``$MJX_EXPLORER_C_THREADS`` or every CPU).
+  ``timing``: time the parts of each step (``Timing``; costs a little).
+  """
+
+  def __init__(self, cfg: rollout_lib.RolloutConfig, segment: float = 5.0,
+               nthread: int | None = None, timing: bool = False):
+    reason = refusal(cfg)
+    if reason:
+      raise ValueError(reason)
+    self.cfg = cfg
+    self.model = scene_lib.put_model(cfg.scene)
+    step_quantum = max(cfg.block, cfg.trace_every, 1)
+    seg = max(int(round(segment / cfg.dt)) // step_quantum, 1) * step_quantum
+    self.segment_steps = seg
+    self.n_segments = -(-cfg.n_steps // seg)
+    if nthread is None:
+      nthread = int(os.environ.get("MJX_EXPLORER_C_THREADS", "0")) or os.cpu_count() or 1
+    self.nthread = nthread
+    self._init = init_fn(cfg)
+    self._packer: Packer | None = None
+    self._step: Callable | None = None  # built at the first run (the state's layout)
+    self.timing = Timing() if timing else None
+    self.n_dof = robot_lib.get(cfg.scene.robot).n_dof
+
+  @property
+  def programs(self) -> int:
+    """Step programs compiled (one per batch width; ``Runner.programs``'s meaning)."""
+    return 0 if self._step is None else self._step._cache_size()  # noqa: SLF001
+
+  def batch(self, worlds: scene_lib.World) -> mujoco.batch.Batch:
+    """A persistent C batch at the worlds' initial states (forward run: derived fields set)."""
+    models = c_models(self.cfg.scene, worlds)
+    b = mujoco.batch.Batch(models[0], len(models), nthread=self.nthread, persistent=True)
+    b.set_models(models)
+    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    qpos0, ctrl0 = np.asarray(worlds.qpos0, np.float64), np.asarray(worlds.ctrl0, np.float64)
+    b.bind("qpos")[:] = qpos0
+    b.bind("ctrl")[:, :ctrl0.shape[1]] = ctrl0
+    b.forward()
+    return b
+
+  def run(self, worlds: scene_lib.World, params: params_lib.Params, keys: jax.Array,
+          progress: bool | str = False, on_segment: Callable[[int], None] | None = None,
+          observe: Callable | None = None, hold: float | None = None,
+          c_batch: mujoco.batch.Batch | None = None) -> tuple[dict, Any]:
+    """Runs a batch to the end, as ``study.runner.Runner.run``: (metrics, trace or None).
+
+    ``c_batch``: a batch from ``batch(worlds)`` to run (default: a fresh one).
+    """
+    from mjx_explorer.study import progress as progress_lib  # noqa: PLC0415 (layering)
+    reason = refusal(self.cfg, observe)
+    if reason:
+      raise ValueError(reason)
+    cfg, n = self.cfg, self.n_dof
+    batch = keys.shape[0]
+    b = c_batch if c_batch is not None else self.batch(worlds)
+    views = {k: b.bind(k) for k in FIELDS + ("time", "qfrc_applied")}
+    ctrl_view, applied_view = views["ctrl"], views["qfrc_applied"]
+    state = self._init(self.model, worlds, keys)
+    if self._step is None:
+      self._packer = Packer(state)
+      self._step = step_fn(cfg, self.model, self._packer)
+    packer = self._packer
+    bufs = packer.pack(state)
+    done = lambda bufs: bool(np.all(packer.unpack([np.asarray(x) for x in bufs]).acc.done))
+    tm = self.timing
+    traces, done_at, rows = [], None, []
+    total = self.n_segments * self.segment_steps * batch
+    clock = time.perf_counter
+    fields = {f: views[f] for f in FIELDS + ("time",)}
+    with progress_lib.Progress(total, label=progress if isinstance(progress, str) else "",
+                               enabled=bool(progress)) as bar:
+      for k in range(self.n_segments):
+        for i in range(self.segment_steps):
+          if not cfg.trace_every and i % cfg.block == 0 and done(bufs):
+            break  # as rollout.advance's while_loop: no block once every lane is done
+          t1 = clock()
+          bufs, command, row = self._step(worlds, params, bufs, fields)
+          command = np.asarray(command)
+          t2 = clock()
+          ctrl_view[:, :n] = command[:, :n]
+          applied_view[:, :n] = command[:, n:]
+          t3 = clock()
+          b.step()
+          t4 = clock()
+          if tm is not None:
+            tm.host += t3 - t2
+            tm.jax += t2 - t1
+            tm.physics += t4 - t3
+            tm.steps += 1
+          if cfg.trace_every and (i + 1) % cfg.trace_every == 0:
+            rows.append(jax.tree_util.tree_map(np.asarray, row))
+        if rows:
+          traces.append(jax.tree_util.tree_map(lambda *xs: np.stack(xs), *rows))
+          rows = []
+        bar.update((k + 1) * self.segment_steps * batch)
+        if on_segment is not None:
+          on_segment(k)
+        if done(bufs):
+          done_at = k if done_at is None else done_at
+          if (k - done_at) * self.segment_steps * cfg.dt >= (hold or 0.0):
+            bar.update(total)
+            break
+    state = packer.unpack([np.asarray(x) for x in bufs])
+    self.last_state, self.last_batch = state, b
+    trace = None
+    if traces:
+      trace = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0)[:, :batch], *traces)
+    met = metrics_lib.summarize(state.acc, state.planner.n_bounces, cfg.dt)
+    met["window_overflow"] = np.zeros(batch, np.int32)
+    return met, trace
