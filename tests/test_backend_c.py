@@ -1,0 +1,129 @@
+"""The C physics backend (``loop/backend_c.py``) against the MJX rollout, its oracle.
+
+Free space: the same trajectory and force estimate (within 1e-5 m and 1e-3 N over 0.5 s,
+with noise, bias, delay, joint friction); in contact: the same true contact force on the
+peg (the C contact sensor against MJX's contact solution); per-instance models; refusals.
+"""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_explorer import params
+from mjx_explorer.loop import backend_c
+from mjx_explorer.loop import rollout
+from mjx_explorer.study import instances as instances_lib
+from mjx_explorer.study import runner as runner_lib
+
+X_TOL = 1e-5  # m
+F_TOL = 1e-3  # N
+
+# Observables beyond the bare law: torque noise, bias, a 3-step delay, joint friction.
+PARAMS = dict(noise_std=0.2, bias_x=0.3, bias_y=-0.2, latency=3.0, joint_friction=1.0)
+
+
+def _cfg(robot, instances, duration, trace_every=10):
+  return rollout.RolloutConfig(scene=instances_lib.scene_for(instances, robot=robot),
+                               duration=duration, trace_every=trace_every, block=100)
+
+
+def _both(cfg, instances, p):
+  """(C metrics, C trace, MJX metrics, MJX trace) of the same batch."""
+  worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
+  c = backend_c.Runner(cfg, segment=cfg.duration).run(worlds, p, keys)
+  m = runner_lib.Runner(cfg, segment=cfg.duration).run(worlds, p, keys)
+  return (*c, *m)
+
+
+@pytest.fixture(scope="module")
+def peg_runs():
+  """Peg on l_corner for 0.5 s: free space (0), into the side wall (1), the same with
+  another friction (2)."""
+  instances = [instances_lib.Instance("l_corner", seed=3),
+               instances_lib.Instance("l_corner", heading=-90.0, seed=4),
+               instances_lib.Instance("l_corner", heading=-90.0, seed=4, friction=0.9)]
+  cfg = _cfg("peg", instances, 0.5)
+  return _both(cfg, instances, params.make("self-tuning", **PARAMS))
+
+
+def _assert_free_space_equal(c_trace, m_trace, lanes):
+  for field, tol in (("x", X_TOL), ("x_des", X_TOL), ("f_est", F_TOL), ("f_true", F_TOL)):
+    a, b = (np.asarray(getattr(t, field))[:, lanes] for t in (c_trace, m_trace))
+    assert a.shape == b.shape and a.shape[0] == 50
+    np.testing.assert_allclose(a, b, atol=tol, rtol=0, err_msg=field)
+
+
+def test_peg_free_space_matches_mjx(peg_runs):
+  c_met, c_trace, m_met, m_trace = peg_runs
+  _assert_free_space_equal(c_trace, m_trace, [0])
+  assert set(c_met) == set(m_met)  # the same metrics structure
+  np.testing.assert_allclose(c_met["ed"][0], m_met["ed"][0], atol=X_TOL)
+  np.testing.assert_allclose(c_met["dx_max"][0], m_met["dx_max"][0], atol=X_TOL)
+  np.testing.assert_allclose(c_met["f_avg"][0], m_met["f_avg"][0], atol=F_TOL)
+  np.testing.assert_allclose(np.asarray(c_trace.t), np.asarray(m_trace.t), atol=2e-5)
+
+
+def test_peg_contact_force_matches_mjx(peg_runs):
+  """Headed into the wall: C's contact sensor and MJX's contact solution give the same true
+  force on the peg (sign and size), and the estimate follows it."""
+  c_met, c_trace, m_met, m_trace = peg_runs
+  assert m_met["f_peak_true"][1] > 1.0  # it does touch the wall within 0.5 s
+  f_c, f_m = (np.asarray(t.f_true)[:, 1] for t in (c_trace, m_trace))
+  touching = np.linalg.norm(f_m, axis=-1) > 0.5
+  assert touching.sum() >= 5
+  cos = np.sum(f_c[touching] * f_m[touching], -1) / (
+      np.linalg.norm(f_c[touching], axis=-1) * np.linalg.norm(f_m[touching], axis=-1))
+  assert cos.min() > 0.95
+  np.testing.assert_allclose(c_met["f_peak_true"][1], m_met["f_peak_true"][1], rtol=0.2)
+  np.testing.assert_allclose(c_met["f_avg"][1], m_met["f_avg"][1], rtol=0.2)
+
+
+def test_per_instance_contact_field_changes_the_c_rollout(peg_runs):
+  c_met = peg_runs[0]
+  assert c_met["f_peak_true"][0] == 0.0 and c_met["f_peak_true"][1] > 1.0
+  assert not np.isclose(c_met["x_final"][1], c_met["x_final"][2], atol=1e-6, rtol=0).all()
+
+
+def test_per_instance_models_two_mazes_two_contact_patterns():
+  """One batch, two members of a maze family (l_corner with a 45 mm and an 80 mm channel),
+  the same start and controller headed at the side wall: only the narrow one touches
+  within 0.5 s, so each instance runs its own compiled model."""
+  instances = [instances_lib.Instance("l_corner", heading=-90.0, seed=1, channel_width=w)
+               for w in (0.045, 0.08)]
+  cfg = _cfg("peg", instances, 0.5, trace_every=0)
+  worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
+  models = backend_c.c_models(cfg.scene, worlds)
+  assert models[0] is not models[1]
+  met, _ = backend_c.Runner(cfg, segment=0.5).run(worlds, params.make("self-tuning"), keys)
+  assert met["f_peak_true"][0] > 0.5 and met["f_peak_true"][1] == 0.0
+
+
+@pytest.mark.slow
+def test_panda_free_space_matches_mjx():
+  """The Panda (7 joints, Jacobian from C's cdof, null space, torque-rate limit, Gaz
+  friction) in free space: the same trajectory and estimate as MJX over 0.5 s."""
+  instances = [instances_lib.Instance("l_corner", lateral=0.002, seed=5)]
+  cfg = _cfg("panda", instances, 0.5)
+  c_met, c_trace, m_met, m_trace = _both(cfg, instances, params.make("self-tuning", **PARAMS))
+  _assert_free_space_equal(c_trace, m_trace, [0])
+  for k in ("ed", "dx_max"):
+    np.testing.assert_allclose(c_met[k], m_met[k], atol=X_TOL)
+
+
+def test_bad_backend_and_unsupported_options_fail_in_one_line():
+  with pytest.raises(ValueError, match="backend") as err:
+    backend_c.check_backend("gpu")
+  assert "\n" not in str(err.value)
+  instances = [instances_lib.Instance("l_corner")]
+  cfg = _cfg("peg", instances, 0.1, trace_every=0)
+  windowed = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, window=4))
+  stubbed = dataclasses.replace(cfg, stages=dataclasses.replace(cfg.stages,
+                                                                physics=lambda m, d: d))
+  for bad in (windowed, stubbed):
+    with pytest.raises(ValueError, match="backend 'c'") as err:
+      backend_c.Runner(bad)
+    assert "\n" not in str(err.value)
+  assert backend_c.refusal(cfg, observe=lambda s, r: r.x) is not None
+  assert backend_c.refusal(cfg) is None
