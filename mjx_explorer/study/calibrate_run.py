@@ -80,8 +80,10 @@ def run(config: cal.CalibrateConfig, out: str | Path | None = None, quiet: bool 
     raise UserError(f"{path}: columns differ from this config's history")
   done = set() if hist is None else {(int(r), int(c)) for r, c in
                                      zip(hist["round"], hist["candidate"])}
+  # sized from the baseline's instances; a floor where a factor sets floor_gap (the
+  # baseline holds the peg clear above it, like the nominal scene)
   scene = instances_lib.scene_for([p.instance for p in cal.planned(config, None)],
-                                  robot=config.robot)
+                                  robot=config.robot, floor="floor_gap" in config.names)
   cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration)
   per = 3 * config.starts
   runner, batches = None, 0
