@@ -96,7 +96,8 @@ def test_per_instance_models_two_mazes_two_contact_patterns():
   worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
   models = backend_c.c_models(cfg.scene, worlds)
   assert models[0] is not models[1]
-  met, _ = backend_c.Runner(cfg, segment=0.5).run(worlds, params.make("self-tuning"), keys)
+  runner = runner_lib.Runner(dataclasses.replace(cfg, backend="c"), segment=0.5)
+  met, _ = runner.run(worlds, params.make("self-tuning"), keys)
   assert met["f_peak_true"][0] > 0.5 and met["f_peak_true"][1] == 0.0
 
 
@@ -113,9 +114,11 @@ def test_panda_free_space_matches_mjx():
 
 
 def test_bad_backend_and_unsupported_options_fail_in_one_line():
-  with pytest.raises(ValueError, match="backend") as err:
-    backend_c.check_backend("gpu")
-  assert "\n" not in str(err.value)
+  for bad in (lambda: backend_c.check_backend("gpu"),
+              lambda: rollout.RolloutConfig(backend="gpu")):
+    with pytest.raises(ValueError, match="backend") as err:
+      bad()
+    assert "\n" not in str(err.value)
   instances = [instances_lib.Instance("l_corner")]
   cfg = _cfg("peg", instances, 0.1, trace_every=0)
   windowed = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, window=4))

@@ -27,7 +27,8 @@ Every observable of the MJX rollout is there (the force estimate from joint torq
 noise, bias, low-pass and delay; joint friction; metrics and outcomes; the energy ledger;
 the true contact force, from the sensor). Not supported, each refused in one line
 (``refusal``): the wall window, a custom physics stage, ``observe`` functions (they read
-MJX data), a device mesh, and the differentiable rollout.
+MJX data). The differentiable rollout (``loop/differentiable``) and ``rollout.advance``
+are MJX programs; a device mesh does not apply (C runs on the host's threads).
 """
 
 from __future__ import annotations
@@ -51,8 +52,7 @@ from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import scene as scene_lib
 
-BACKENDS = ("mjx", "c")
-"""Physics backends of a rollout (``RolloutConfig.backend``)."""
+BACKENDS = rollout_lib.BACKENDS
 
 FIELDS = ("qpos", "qvel", "ctrl", "site_xpos", "site_xmat", "subtree_com", "cdof",
           "qfrc_bias", "qfrc_constraint", "sensordata")
@@ -68,8 +68,7 @@ def check_backend(backend: str) -> None:
     raise ValueError(f"backend: unknown {backend!r} (choose {' or '.join(BACKENDS)})")
 
 
-def refusal(cfg: rollout_lib.RolloutConfig, observe: Callable | None = None,
-            mesh: Any = None) -> str | None:
+def refusal(cfg: rollout_lib.RolloutConfig, observe: Callable | None = None) -> str | None:
   """Why the C backend cannot run ``cfg`` (one line), or None."""
   if cfg.scene.window:
     return ("backend 'c': the wall window (window > 0) is an MJX device-side optimisation; "
@@ -79,8 +78,6 @@ def refusal(cfg: rollout_lib.RolloutConfig, observe: Callable | None = None,
   if observe is not None:
     return ("backend 'c': observe functions read MJX data, which the C path does not keep; "
             "trace with the default TraceRow (observe=None)")
-  if mesh is not None:
-    return "backend 'c': runs on the host's threads; a device mesh is refused (mesh=None)"
   return None
 
 

@@ -37,6 +37,10 @@ from mjx_explorer.world import scene as scene_lib
 from mjx_explorer.world import window as window_lib
 
 
+BACKENDS = ("mjx", "c")
+"""Physics backends of a rollout (``RolloutConfig.backend``)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class RolloutConfig:
   """Static rollout options (one compiled program per config).
@@ -51,6 +55,10 @@ class RolloutConfig:
       traced ``Params.variant``: one compiled program serves a comparison sweep).
     temperature: the planner logic's temperature (None: the exact logic; ``select.init_for``).
     stages: the functions of ``control_step``'s stages (``loop/stages.py``).
+    backend: the physics under the one controller and planner: ``"mjx"`` (the whole loop
+      one XLA program: ``advance``) or ``"c"`` (experimental: MuJoCo C on the host's
+      threads, ``control_step`` one jitted call per step on C's fields; ``loop/backend_c``).
+      ``study.runner.Runner`` runs either; ``advance``/``rollout`` are the MJX program.
   """
 
   scene: scene_lib.SceneConfig = scene_lib.SceneConfig()
@@ -60,6 +68,11 @@ class RolloutConfig:
   planner: str = "paper"
   temperature: float | None = None
   stages: stages_lib.Stages = stages_lib.DEFAULT
+  backend: str = "mjx"
+
+  def __post_init__(self):
+    if self.backend not in BACKENDS:
+      raise ValueError(f"backend: unknown {self.backend!r} (choose {' or '.join(BACKENDS)})")
 
   @property
   def dt(self) -> float:

@@ -1,7 +1,9 @@
 """Running batches of instances: one compiled program per shape, progress, traces.
 
 ``Runner`` owns the compiled programs of one ``RolloutConfig`` and runs any batch of that
-shape through them, in segments of simulated time so that a long run shows progress.
+shape through them, in segments of simulated time so that a long run shows progress; with
+``RolloutConfig.backend = "c"`` it runs MuJoCo C physics under the same controller
+(``loop/backend_c.Runner``, the same metrics).
 ``run_planned`` is the one driver from planned instances to per-batch metrics.
 """
 
@@ -14,6 +16,7 @@ import jax
 import numpy as np
 
 from mjx_explorer import params as params_lib
+from mjx_explorer.loop import backend_c
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
@@ -36,6 +39,13 @@ class Runner:
   def __init__(self, cfg: rollout_lib.RolloutConfig, segment: float = 5.0,
                mesh: jax.sharding.Mesh | None = None):
     self.cfg = cfg
+    # cfg.backend "c": MuJoCo C on the host's threads under the same controller and planner
+    # (loop/backend_c.py); the mesh does not apply there.
+    self._c = backend_c.Runner(cfg, segment) if cfg.backend == "c" else None
+    if self._c is not None:
+      self.mesh, self.model = None, self._c.model
+      self.segment_steps, self.n_segments = self._c.segment_steps, self._c.n_segments
+      return
     self.mesh = mesh  # None: one device, as placed by jax; else the batch is sharded over it
     model = scene_lib.put_model(cfg.scene)
     self.model = model if mesh is None else sharding.replicate(model, mesh)
@@ -50,7 +60,7 @@ class Runner:
   @property
   def programs(self) -> int:
     """How many times a step program was traced (one per batch width and observe)."""
-    return self._traced
+    return self._c.programs if self._c is not None else self._traced
 
   def _advance_for(self, observe: Callable | None) -> Callable:
     if observe not in self._advance:
@@ -75,6 +85,9 @@ class Runner:
     Returns:
       the metrics and the trace, time-major (T, B, ...) over the real lanes.
     """
+    if self._c is not None:
+      return self._c.run(worlds, params, keys, progress=progress, on_segment=on_segment,
+                         observe=observe, hold=hold)
     batch = keys.shape[0]
     if self.mesh is not None:
       worlds, keys = sharding.shard((worlds, keys), self.mesh)
