@@ -38,7 +38,7 @@ heading = 90.0
 segments = [{ line = 0.03 }, { arc = 0.08, turn = -90.0 }, { line = 0.12 }]
 """
 
-WORLD_CASES = {"solimp_dmin": 0.5, "solimp_width": 0.02, "channel_width": 0.038,
+WORLD_CASES = {"solimp_dmin": 0.5, "solimp_width": 0.01, "channel_width": 0.038,
                "arc_scale": 0.6}
 PARAM_CASES = {"bias_x": 3.0, "bias_y": -3.0, "latency": 20.0, "joint_friction": 1.0}
 
