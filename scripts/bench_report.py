@@ -15,11 +15,13 @@ import os
 import platform
 import re
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 import jax
 import mujoco
 import numpy as np
+
+from mjx_explorer.study import summary as summary_lib
 
 MIB = 2.0**20
 
@@ -256,14 +258,8 @@ def write_section(path: Path, key: str, block: str) -> None:
   path.write_text(text)
 
 
-def jsonable(x: Any) -> Any:
-  if isinstance(x, dict):
-    return {k: jsonable(v) for k, v in x.items()}
-  if isinstance(x, (list, tuple)):
-    return [jsonable(v) for v in x]
-  if isinstance(x, (np.floating, np.integer)):
-    return x.item()
-  return x
+jsonable = summary_lib.jsonable
+"""Strict JSON of a report (numpy scalars -> Python, NaN -> null): the package's one copy."""
 
 
 def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict],

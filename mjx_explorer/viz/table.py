@@ -15,6 +15,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mjx_explorer.study import stats
+from mjx_explorer.study import summary as summary_lib
 
 COLUMNS = (
     # key, header, format, legend
@@ -83,13 +84,6 @@ def summary_row(rows: Sequence[Mapping[str, Any]], f_abort: float | None = None)
   return out
 
 
-def strict(value: Any) -> Any:
-  """``value`` with every non-finite float as None, for ``json.dumps(..., allow_nan=False)``
-  (JSON has no NaN or Infinity)."""
-  if isinstance(value, float):
-    return value if math.isfinite(value) else None
-  if isinstance(value, Mapping):
-    return {k: strict(v) for k, v in value.items()}
-  if isinstance(value, (list, tuple)):
-    return [strict(v) for v in value]
-  return value
+strict = summary_lib.jsonable
+"""Strict JSON of a value (NaN -> null, numpy scalars -> Python): ``summary.jsonable``, the
+one copy, under the name the run table's callers know."""
