@@ -235,8 +235,11 @@ def cmd_run(args: argparse.Namespace) -> int:
   scene_cfg = instances_lib.scene_for(instances, robot=args.robot, window=args.window,
                                       window_every=args.window_every)
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
+  if args.backend == "c" and args.window:
+    raise UserError("--backend c: the C models hold every wall; --window is MJX's (drop it)")
   cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,
-                                  trace_every=20 if traced else 0, planner=args.planner)
+                                  trace_every=20 if traced else 0, planner=args.planner,
+                                  backend=args.backend)
   out = Path(args.out or f"runs/{Path(args.maze).stem}")
   try:
     worlds = instances_lib.worlds(scene_cfg, instances)
@@ -245,7 +248,8 @@ def cmd_run(args: argparse.Namespace) -> int:
   params = instances_lib.stack_params([p for p in param_sets for _ in range(args.batch)])
   runner = runner_lib.Runner(cfg)
   print(f"maze {args.maze}: optimal path {geometry.length:.3f} m "
-        f"(CT* {geometry.length / v:.1f} s); robot {args.robot}, planner {args.planner}; "
+        f"(CT* {geometry.length / v:.1f} s); robot {args.robot}, planner {args.planner}, "
+        f"backend {args.backend}; "
         f"{len(instances)} instance(s), "
         f"limit {duration:.0f} s", file=sys.stderr)
   met, trace = runner.run(worlds, params, instances_lib.keys(instances),
@@ -253,6 +257,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
   out.mkdir(parents=True, exist_ok=True)
   result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,
+            "backend": args.backend,
             "optimal_length": geometry.length,
             "contact": fields_lib.contact_values(**instances[0].contact),
             "world": instances[0].world,

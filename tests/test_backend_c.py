@@ -130,3 +130,36 @@ def test_bad_backend_and_unsupported_options_fail_in_one_line():
     assert "\n" not in str(err.value)
   assert backend_c.refusal(cfg, observe=lambda s, r: r.x) is not None
   assert backend_c.refusal(cfg) is None
+
+
+SWEEP = """\
+name = "t"
+instances = 4
+robot = "peg"
+duration = 1.0
+
+[world]
+mazes = ["l_corner"]
+"""
+
+
+def test_sweep_config_key_and_run_flag():
+  """``backend`` in a sweep config reaches ``SweepConfig`` and its hash (absent for MJX, so
+  earlier sweeps keep theirs); with a window it is refused in one line; ``run --backend``."""
+  import tomllib
+
+  from mjx_explorer import cli
+  from mjx_explorer.config import UserError
+  from mjx_explorer.study import configs
+
+  mjx_cfg = configs.parse_sweep(tomllib.loads(SWEEP))
+  c_cfg = configs.parse_sweep(tomllib.loads('backend = "c"\n' + SWEEP))
+  assert (mjx_cfg.backend, c_cfg.backend) == ("mjx", "c")
+  assert "backend" not in mjx_cfg.to_dict() and c_cfg.to_dict()["backend"] == "c"
+  assert mjx_cfg.hash != c_cfg.hash
+  for bad in ('backend = "gpu"\n', 'backend = "c"\nwindow = 16\n'):
+    with pytest.raises(UserError, match="backend") as err:
+      configs.parse_sweep(tomllib.loads(bad + SWEEP))
+    assert "\n" not in str(err.value)
+  args = cli.build_parser().parse_args(["run", "--backend", "c"])
+  assert args.backend == "c"

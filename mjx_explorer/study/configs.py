@@ -25,6 +25,8 @@ from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
 PLANNERS = ("paper", "robust", "switch")
+BACKENDS = ("mjx", "c")
+"""Physics backends (``rollout.RolloutConfig.backend``; ``c`` is MuJoCo C, experimental)."""
 ESTIMATORS = ("grad", "es")
 OPTIMIZERS = ("adam", "sgd")
 WORLD_KEYS = fields_lib.KEYS
@@ -64,6 +66,9 @@ SWEEP: config_lib.Schema = {
     "robot": Field("choice", "panda", choices=ROBOTS),
     "duration": Field("num", 60.0, positive=True, unit="s"),
     "planner": Field("choice", "paper", choices=PLANNERS),
+    "backend": Field("choice", "mjx", choices=BACKENDS,
+                     unit="physics: mjx, or c = MuJoCo C under the same JAX controller "
+                     "(experimental, no window; loop/backend_c.py)"),
     "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     **WINDOW,
     "params": Field("table", {}), "grid": Field("table", {}), "random": Field("table", {}),
@@ -124,6 +129,7 @@ class SweepConfig:
     planner: ``"paper"``, ``"robust"`` or ``"switch"`` (``RolloutConfig.planner``; with
       ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
     window, window_every: the wall window (``WINDOW``).
+    backend: the physics, ``"mjx"`` or ``"c"`` (``RolloutConfig.backend``).
     Then one attribute per world field of ``fields.TABLE`` (friction, solref_timeconst, ...,
     floor_gap): its ``[world]`` range (lo, hi), or None for the nominal (each maze's own for
     the family).
@@ -146,6 +152,7 @@ class SweepConfig:
   planner: str = "paper"
   window: int = 0
   window_every: int = 20
+  backend: str = "mjx"
 
   @property
   def n_chunks(self) -> int:
@@ -179,7 +186,9 @@ class SweepConfig:
             "random": {k: list(v) for k, v in self.random}, "world": world,
             # only where set: the hash of a full-scene sweep is that of earlier versions
             **({"window": self.window, "window_every": self.window_every}
-               if self.window else {})}
+               if self.window else {}),
+            # likewise: absent means MJX, the backend of every earlier sweep
+            **({"backend": self.backend} if self.backend != "mjx" else {})}
 
   @property
   def hash(self) -> str:
@@ -210,6 +219,9 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   grid = tuple(sorted(grid + world_grid, key=lambda kv: order.index(kv[0])))
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
   check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
+  if c["backend"] == "c" and c["window"]:
+    raise error(source, "backend", "'c' holds every wall in its C models; the wall window "
+                "(window > 0) is MJX's: set window = 0 or backend = \"mjx\"")
   world = c["world"]
   input_limits.check_starts(world["mazes"], world["lateral"], source, "world.lateral",
                widths=list(world["channel_width"] or ()) + list(
@@ -225,7 +237,8 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], source, c["planner"],
-      window=c["window"], window_every=c["window_every"], **{k: world[k] for k in WORLD_KEYS})
+      window=c["window"], window_every=c["window_every"], backend=c["backend"],
+      **{k: world[k] for k in WORLD_KEYS})
 
 
 def check_world_value(key: str, v: float, source: str, field: str) -> None:

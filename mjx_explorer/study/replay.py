@@ -78,6 +78,7 @@ def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
   are sharded over the devices as the sweep's were); it costs one chunk's compute.
   """
   cfg = rollout_lib.RolloutConfig(scene=rep.scene, duration=rep.config.duration,
-                                  trace_every=trace_every, planner=rep.config.planner)
+                                  trace_every=trace_every, planner=rep.config.planner,
+                                  backend=rep.config.backend)
   batch = batches_lib.make(rep.scene, [rep.planned], rep.config.chunk, rep.config.source)
   return runner_lib.runner_for(cfg).run_batch(batch, progress="replay " if progress else False)

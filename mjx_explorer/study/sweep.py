@@ -245,9 +245,11 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
   if not quiet:
     print(f"sweep {config.name}: {config.instances} instances ({config.n_cells} cells) in "
           f"{config.n_chunks} chunk(s) of {config.chunk}; robot {config.robot}, "
+          f"backend {config.backend}, "
           f"{config.duration:g} s; {len(done)} chunk(s) already done; "
           f"{sharding.mesh().size} device(s) -> {out}", file=sys.stderr)
-  cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner)
+  cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner,
+                                  backend=config.backend)
   runner = runner_lib.runner_for(cfg) if todo else None
   ran, finished = [], 0
   start = time.perf_counter()
