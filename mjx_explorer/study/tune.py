@@ -186,7 +186,8 @@ class Tuner:
     geoms = [g for _, g in train_g + held_g]
     self.scene = scene_lib.SceneConfig(
         robot=config.robot, n_walls=8 * -(-max(len(g.walls) for g in geoms) // 8),
-        n_clutter=max(len(g.clutter) for g in geoms))
+        n_clutter=max(len(g.clutter) for g in geoms),
+        floor=dict(config.world).get("floor_gap") is not None)  # fields.TABLE: floor_gap
     self.cfg = rollout_lib.RolloutConfig(scene=self.scene, duration=config.duration)
     self.train = instances(config, "train", self.scene, train_g)
     self.heldout = instances(config, "heldout", self.scene, held_g)

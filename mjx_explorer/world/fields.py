@@ -19,6 +19,7 @@ parameters: the value in force").
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from typing import Any, Callable, Mapping
 
@@ -242,7 +243,7 @@ def declare(kind: Any) -> Callable[[type], type]:
   entry, of annotation ``kind`` and default None, after the class's own fields: how
   ``Instance`` and ``SweepConfig`` get theirs."""
   def add(cls: type) -> type:
-    notes = dict(cls.__dict__.get("__annotations__", {}))
+    notes = dict(inspect.get_annotations(cls))  # the class's own, in order
     for f in TABLE:
       notes[f.name] = kind
       setattr(cls, f.name, None)
