@@ -45,8 +45,9 @@ def _world_field(f: fields_lib.WorldField) -> Field:
   """A world field's ``[world]`` key: a uniform range [lo, hi] (``WorldField.draw``)."""
   nominal = ("each maze's own" if f.nominal is None else
              f"the nominal {f.nominal:g}{'' if f.unit == '-' else ' ' + f.unit}")
-  return Field("range", None, positive=f.lo >= 0.0, unit=f"{f.unit}; {f.help}; physical "
-               f"range {f.range_text()}", absent=nominal)
+  unit = "" if f.unit == "-" else f"{f.unit}, "
+  return Field("range", None, positive=f.lo >= 0.0,
+               unit=f"{unit}{f.help}; physical range {f.range_text()}", absent=nominal)
 
 
 _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),

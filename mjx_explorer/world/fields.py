@@ -194,8 +194,10 @@ Notes on single entries:
   stiffness ellipsoid's axis across the motion, Eq. 9-11 of the paper). An instance without
   a value (None) keeps the scene of before the field existed: no floor geom at all, the
   peg held ``FLOOR_GAP`` above where the floor would be, so the nominal model and its
-  compiled program stay exactly the old ones (a floor 2 mm below the peg adds contact
-  rows that change the rounding, never the physics).
+  compiled program stay exactly the old ones. An explicit ``floor_gap = 0.002`` has the
+  floor, 2 mm below the peg: no contact force, and on the CPU the same trajectory bit for
+  bit (the floating peg on l_corner, 1.5 s, batch 2, measured 2026-12-18), but it is
+  another model and program, so that identity is not promised.
 """
 
 BY_NAME: Mapping[str, WorldField] = {f.name: f for f in TABLE}
