@@ -415,9 +415,24 @@ def _sub_module(module: str, args: argparse.Namespace) -> int:
   return {"sweep": sweep, "tune": tune}[module].main(args)
 
 
+PATH_ARGS = ("config", "out", "scene", "params", "replay")
+"""The arguments that name a file or folder: an empty one is refused (it would silently
+mean the current folder, or the default one)."""
+
+
+def _check_paths(args: argparse.Namespace) -> None:
+  for name in PATH_ARGS:
+    value = getattr(args, name, None)
+    if isinstance(value, str) and not value.strip():
+      flag = name if name == "config" else f"--{name}"
+      raise UserError(f"{flag}: an empty path; give a file or folder (or leave the flag out "
+                      "for the default)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
   args = build_parser().parse_args(argv)
   try:
+    _check_paths(args)
     return args.func(args)
   except (UserError, maze_lib.MazeError, params_lib.ParamsError) as err:
     return _fail(str(err))

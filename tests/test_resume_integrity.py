@@ -151,3 +151,53 @@ def test_calibration_resume_after_editing_its_maze_is_refused(tmp_path):
   maze.write_text(maze.read_text().replace("line = 0.20", "line = 0.21"))
   with pytest.raises(config_lib.UserError, match="changed since the study in this folder"):
     calibrate_run._prepare(config, out)
+
+
+def _row_of(config_path: Path, index: int) -> str:
+  """A results.csv line for planned instance ``index`` of a config (metrics left empty)."""
+  from mjx_explorer.study import results as results_lib
+  planned = sweep.plan(sweep.load_config(config_path))[index]
+  cells = results_lib.instance_cells(planned)
+  cells += [""] * (len(results_lib.columns()) - len(cells))
+  return results_lib.csv_line(cells)
+
+
+def test_replay_of_a_row_from_another_sweep_is_refused(tmp_path, capsys):
+  """Issue 26 item 4: a results.csv copied beside another sweep's sweep.json replayed a
+  world that row never ran in, exited 0 and wrote a replay. Now the row must be the one
+  the manifest's config plans for its index."""
+  from mjx_explorer.study import replay, results as results_lib
+  maze, config, out = _setup(tmp_path)
+  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  other = tmp_path / "other.toml"
+  other.write_text(config.read_text().replace("seed = 1", "seed = 2"))
+  header = results_lib.csv_line(results_lib.columns())
+  (out / "results.csv").write_text(header + _row_of(other, 0))
+  capsys.readouterr()
+  code = cli.main(["run", "--replay", f"{out / 'results.csv'}:0", "--quiet",
+                   "--out", str(tmp_path / "replay")])
+  err = capsys.readouterr().err
+  assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+  assert "belongs to another sweep" in err and "column lateral" in err, err
+  assert not (tmp_path / "replay").exists()
+  # the folder's own row passes the check (load_replay returns without running anything)
+  (out / "results.csv").write_text(header + _row_of(config, 0))
+  rep = replay.load_replay(f"{out / 'results.csv'}:0")
+  assert rep.planned.instance.lateral == sweep.plan(sweep.load_config(config))[0].instance.lateral
+
+
+@pytest.mark.parametrize("argv", [["sweep", "{config}", "--out", ""],
+                                  ["sweep", "{config}", "--out", "  "],
+                                  ["sweep", "{config}", "--scene", ""],
+                                  ["sweep", ""],
+                                  ["run", "--maze", "l_corner", "--out", ""]])
+def test_empty_paths_are_refused(tmp_path, capsys, monkeypatch, argv):
+  """An empty --out silently became the default folder (issue 26 item 4)."""
+  _, config, out = _setup(tmp_path)
+  monkeypatch.chdir(tmp_path)
+  before = sorted(p.name for p in tmp_path.iterdir())
+  capsys.readouterr()
+  code = cli.main([a.format(config=config) for a in argv])
+  err = capsys.readouterr().err
+  assert code == 2 and err.count("\n") == 1 and "an empty path" in err, err
+  assert sorted(p.name for p in tmp_path.iterdir()) == before

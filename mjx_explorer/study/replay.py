@@ -54,6 +54,7 @@ def load_replay(spec: str) -> Replay:
   if index not in results.lines:
     raise UserError(f"--replay {spec}: index {index} not in {path} ({len(results.lines)} rows)")
   row = dict(zip(results.header, results_lib.parse_line(results.lines[index])))
+  check_provenance(spec, man_path, config, row, index)
   inst = instances_lib.Instance(row["maze"], float(row["lateral"]), float(row["heading"]),
                                 seed=int(row["seed"]),  # a column added since: the nominal
                                 **{k: float(row[k]) if row.get(k) else None for k in WORLD_KEYS})
@@ -66,6 +67,26 @@ def load_replay(spec: str) -> Replay:
                                 window_every=config.window_every,  # a windowed sweep's too
                                 floor=bool(s.get("floor", False)))
   return Replay(path, index, config, scene, planned, row, man.get("devices"))
+
+
+def check_provenance(spec: str, man_path: Path, config: SweepConfig, row: dict[str, str],
+                     index: int) -> None:
+  """Refuses a row that the manifest's config does not plan: a results.csv copied beside
+  another sweep's sweep.json (same index, other instance) would otherwise replay a world the
+  row never ran in and report it as the sweep's. The config's plan is deterministic (no
+  compile), so row ``index`` must carry exactly the planned instance and Params cells."""
+  from mjx_explorer.study import sweep as sweep_lib  # noqa: PLC0415 (sweep imports much)
+  planned = sweep_lib.plan(config)
+  if index >= len(planned):
+    raise UserError(f"--replay {spec}: row {index}: the config of {man_path} plans "
+                    f"{len(planned)} instances; the results file belongs to another sweep")
+  names = results_lib.columns()
+  expected = dict(zip(names, results_lib.instance_cells(planned[index])))
+  for k, want in expected.items():
+    if k in row and row[k] != want:
+      raise UserError(f"--replay {spec}: column {k} is {row[k]!r}, but the config of "
+                      f"{man_path} plans {want!r} for row {index}: the results file belongs "
+                      "to another sweep (replay a row beside its own sweep.json)")
 
 
 def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
