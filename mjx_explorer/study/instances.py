@@ -110,10 +110,11 @@ def clutter_slots(specs: Iterable[str], generator: Generator = ()) -> int:
 
 def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Generator = (),
               **options) -> scene_lib.SceneConfig:
-  """The smallest scene config that holds every instance's maze (a floor where one sets
-  ``floor_gap``)."""
+  """The smallest scene config that holds every instance's maze, with a floor where one sets
+  ``floor_gap`` (or ``floor=True`` asks for one: later instances of a study may set it)."""
   mazes = {i.maze for i in instances}
-  options.setdefault("floor", any(i.floor_gap is not None for i in instances))
+  options["floor"] = options.get("floor", False) or any(i.floor_gap is not None
+                                                        for i in instances)
   return scene_lib.SceneConfig(robot=robot, n_walls=wall_slots(mazes, generator=generator),
                                n_clutter=clutter_slots(mazes, generator), **options)
 
