@@ -23,6 +23,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer import run_args
 from mjx_explorer.config import UserError, _read_text, read_toml
 from mjx_explorer.world import maze as maze_lib
+from mjx_explorer.world import limits as limits_lib
 
 
 def _fail(message: str) -> int:
@@ -140,7 +141,8 @@ BATCH_LATERAL, BATCH_HEADING = 0.008, 6.0
 
 
 RUN_FLAGS: config_lib.Schema = {
-    "duration": config_lib.Field("num", None, positive=True, unit="s"),
+    "duration": config_lib.Field("num", None, positive=True, unit="s",
+                                 hi=limits_lib.MAX_DURATION, hi_why=limits_lib.MAX_DURATION_WHY),
     "seed": config_lib.Field("int", 0, lo=0), "batch": config_lib.Field("int", 1, lo=1),
     "noise": config_lib.Field("num", None, nonneg=True, unit="N m"),
     "window": config_lib.Field("int", 0, lo=0, unit="wall slots"),
@@ -233,7 +235,7 @@ def cmd_run(args: argparse.Namespace) -> int:
   duration = (instances_lib.time_limit(geometry.length, v) if args.duration is None
               else args.duration)
   scene_cfg = instances_lib.scene_for(instances, robot=args.robot, window=args.window,
-                                      window_every=args.window_every)
+                                      window_every=args.window_every, window_label="--window")
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
   if args.backend == "c" and args.window:
     raise UserError("--backend c: the C models hold every wall; --window is MJX's (drop it)")

@@ -95,6 +95,8 @@ class Field:
       ``gen:*`` (one generated maze per instance).
     unit: shown in the docs (``describe``). absent: what an absent key means, for the docs
       where the default is None ("the file's stem").
+    hi, hi_why: the largest value of a ``"num"`` (for a ``"range"``: the largest |lo| and
+      |hi|), with its reason for the message (``world/limits.py``); None: no upper bound.
   """
 
   kind: str
@@ -109,6 +111,8 @@ class Field:
   any_gen: bool = False
   unit: str = ""
   absent: str = ""
+  hi: float | None = None
+  hi_why: str = ""
 
 
 Schema = Mapping[str, Field]
@@ -171,6 +175,8 @@ def value(v: Any, f: Field, source: str, field: str) -> Any:
       raise error(source, field, f"must be a number, got {v!r}")
     if (f.positive and v <= 0) or (f.nonneg and v < 0):
       raise error(source, field, f"must be {'>' if f.positive else '>='} 0, got {v!r}")
+    if f.hi is not None and v > f.hi:
+      raise error(source, field, f"must be <= {f.hi:g} ({f.hi_why}), got {v!r}")
     return float(v)
   if f.kind == "str":
     if not isinstance(v, str) or (f.nonempty and not v):
@@ -181,7 +187,11 @@ def value(v: Any, f: Field, source: str, field: str) -> Any:
       raise error(source, field, f"must be one of {', '.join(f.choices)}, got {v!r}")
     return v
   if f.kind == "range":
-    return check_range(v, source, field, f.positive)
+    r = check_range(v, source, field, f.positive)
+    if f.hi is not None and max(abs(r[0]), abs(r[1])) > f.hi:
+      raise error(source, field, f"must lie within [-{f.hi:g}, {f.hi:g}] ({f.hi_why}), "
+                                 f"got [{r[0]:g}, {r[1]:g}]")
+    return r
   if f.kind == "table":
     if f.keys is not None:
       return check(v, f.keys, source, field + ".")

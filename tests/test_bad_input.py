@@ -171,6 +171,22 @@ CASES = [
      ["tune", "{dir}/t.toml"], "train.starts"),
     ("sweep_seed_negative", {"s.toml": "seed = -1\n" + sweep()}, ["sweep", "{dir}/s.toml"],
      "seed: must be >= 0"),
+    # --- issue 26: physical inputs with no upper bound, options larger than the scene
+    ("run_duration_beyond_the_step_counter", {}, ["run", "--robot", "peg", "--duration", "1e9"],
+     "--duration: must be <= 3600"),
+    ("sweep_duration_beyond_an_hour", {"s.toml": sweep(duration="1e9")},
+     ["sweep", "{dir}/s.toml"], "s.toml: duration: must be <= 3600"),
+    ("sweep_heading_backwards", {"s.toml": sweep() + "heading = [-170.0, 170.0]\n"},
+     ["sweep", "{dir}/s.toml"], "world.heading: must lie within [-45, 45]"),
+    ("tune_heading_backwards", {"t.toml": TUNE.format(train="heading = [0.0, 120.0]")},
+     ["tune", "{dir}/t.toml"], "train.heading: must lie within"),
+    ("run_window_larger_than_the_scene", {}, ["run", "--robot", "peg", "--maze", "l_corner",
+                                              "--window", "500"],
+     "--window: 500 wall slots are more than the 8"),
+    ("sweep_window_larger_than_the_scene", {"s.toml": "window = 64\n" + sweep()},
+     ["sweep", "{dir}/s.toml"], "s.toml: window: 64 wall slots are more than the 8"),
+    ("run_friction_beyond_any_polymer", {}, ["run", "--robot", "peg", "--friction", "50"],
+     "--friction 50: must be <= 2"),
 ]
 
 

@@ -46,6 +46,7 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import stats
+from mjx_explorer.world import limits
 from mjx_explorer.world import fields as fields_lib
 
 PAPER: dict[str, dict[str, float]] = {
@@ -61,12 +62,14 @@ PROFILES = tuple(PAPER)
 SCHEMA: config_lib.Schema = {
     "name": Field("str", None, nonempty=True), "seed": Field("int", 0, lo=0),
     "robot": Field("choice", "peg", choices=configs_lib.ROBOTS),
-    "duration": Field("num", 60.0, positive=True, unit="s"),
+    "duration": Field("num", 60.0, positive=True, unit="s", hi=limits.MAX_DURATION,
+                      hi_why=limits.MAX_DURATION_WHY),
     "maze": Field("str", "maze1", nonempty=True),
     "starts": Field("int", 8, lo=1), "candidates": Field("int", 16, lo=1),
     "rounds": Field("int", 1, lo=1), "refine": Field("num", 0.35, positive=True),
     "batch": Field("int", 1, lo=1),
-    "lateral": Field("range", (-0.006, 0.006)), "heading": Field("range", (-6.0, 6.0)),
+    "lateral": Field("range", (-0.006, 0.006)), "heading": Field("range", (-6.0, 6.0), hi=limits.MAX_HEADING,
+                                                  hi_why=limits.MAX_HEADING_WHY),
     "scene": Field("str", None, what="a scene preset path", nonempty=True),
     "scene_out": Field("str", None, what="a file path", nonempty=True),
     "out": Field("str", None, what="a folder path", nonempty=True),

@@ -21,6 +21,7 @@ from mjx_explorer.config import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.study import input_limits
 from mjx_explorer.world import catalog
+from mjx_explorer.world import limits
 from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
@@ -38,7 +39,9 @@ GENERATOR_KEYS = input_limits.GENERATOR_KEYS
 
 _RANGE0 = Field("range", (0.0, 0.0))
 _LATERAL = Field("range", (0.0, 0.0), unit="m, start offset across the channel")
-_HEADING = Field("range", (0.0, 0.0), unit="deg, start heading offset")
+_HEADING = Field("range", (0.0, 0.0), unit="deg, start heading offset",
+                 hi=limits.MAX_HEADING, hi_why=limits.MAX_HEADING_WHY)
+_DURATION = dict(hi=limits.MAX_DURATION, hi_why=limits.MAX_DURATION_WHY)
 
 
 def _world_field(f: fields_lib.WorldField) -> Field:
@@ -65,7 +68,7 @@ SWEEP: config_lib.Schema = {
     "instances": Field("int", REQUIRED, lo=1),
     "chunk": Field("int", None, lo=1, absent="instances (one batch)"),
     "robot": Field("choice", "panda", choices=ROBOTS),
-    "duration": Field("num", 60.0, positive=True, unit="s"),
+    "duration": Field("num", 60.0, positive=True, unit="s", **_DURATION),
     "planner": Field("choice", "paper", choices=PLANNERS),
     "backend": Field("choice", "mjx", choices=BACKENDS,
                      unit="physics: mjx, or c = MuJoCo C under the same JAX controller "
@@ -85,7 +88,7 @@ _SET = {"mazes": Field("mazes", ()), "n_generated": Field("int", 0, lo=0),
 TUNE: config_lib.Schema = {
     "name": Field("str", None, nonempty=True, absent="the file's stem"),
     "robot": Field("choice", "peg", choices=ROBOTS),
-    "duration": Field("num", 4.0, positive=True, unit="s"), "seed": Field("int", 0, lo=0),
+    "duration": Field("num", 4.0, positive=True, unit="s", **_DURATION), "seed": Field("int", 0, lo=0),
     "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     "estimator": Field("choice", "grad", choices=ESTIMATORS),
     "iterations": Field("int", 10, lo=1),

@@ -109,13 +109,20 @@ def clutter_slots(specs: Iterable[str], generator: Generator = ()) -> int:
 
 
 def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Generator = (),
-              **options) -> scene_lib.SceneConfig:
+              window_label: str = "window", **options) -> scene_lib.SceneConfig:
   """The smallest scene config that holds every instance's maze, with a floor where one sets
   ``floor_gap`` (or ``floor=True`` asks for one: later instances of a study may set it)."""
   mazes = {i.maze for i in instances}
   options["floor"] = options.get("floor", False) or any(i.floor_gap is not None
                                                         for i in instances)
-  return scene_lib.SceneConfig(robot=robot, n_walls=wall_slots(mazes, generator=generator),
+  n_walls = wall_slots(mazes, generator=generator)
+  window = options.get("window", 0)
+  if window > n_walls:  # before any compute (XLA's top_k would fail half a minute later)
+    from mjx_explorer.config import UserError  # noqa: PLC0415
+    raise UserError(f"{window_label}: {window} wall slots are more than the {n_walls} the "
+                    f"scene holds (the most walls of its mazes, rounded up to 8); use at most "
+                    f"{n_walls} (the full scene's model) or 0 (the full scene)")
+  return scene_lib.SceneConfig(robot=robot, n_walls=n_walls,
                                n_clutter=clutter_slots(mazes, generator), **options)
 
 

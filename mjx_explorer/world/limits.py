@@ -38,6 +38,18 @@ MAX_PIECES = (MAX_WALLS - 1) // 2
 """Centre-line pieces (chords and lines) of one maze: each gives a wall on either side."""
 
 
+MAX_DURATION = 3600.0
+"""s: the longest episode a study may ask for: 45 times the paper's longest (80 s on maze 1),
+an hour of 1 kHz control steps (3.6 M; the step counter is an int32, and the traces and the
+compute grow with it). Longer episodes are a typo, not an experiment."""
+MAX_DURATION_WHY = "an hour at 1 kHz, 45x the paper's longest episode; world/limits.py"
+MAX_HEADING = 45.0
+"""deg: the largest start heading offset from the channel's direction. The studies use
++-6 deg; beyond 45 deg the first motion drives into a side wall rather than along the
+channel, and at 180 deg the peg starts backwards, out of the entry."""
+MAX_HEADING_WHY = "beyond 45 deg the peg starts into a side wall, not along the channel"
+
+
 def channel_problem(channel_width: float) -> str | None:
   """Why a channel of ``channel_width`` (m) cannot hold the peg, or None."""
   least = PEG_DIAMETER + CLEARANCE
