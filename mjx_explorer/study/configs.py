@@ -32,7 +32,6 @@ ESTIMATORS = ("grad", "es")
 OPTIMIZERS = ("adam", "sgd")
 WORLD_KEYS = fields_lib.KEYS
 """Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``fields.TABLE``)."""
-CONTACT_KEYS = WORLD_KEYS  # the former name (it held the contact keys only)
 GEN_ANY = config_lib.GEN_ANY
 GENERATOR_KEYS = input_limits.GENERATOR_KEYS
 """Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
