@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
+import numbers
 from typing import Any, Callable, Mapping
 
 from mjx_explorer.world import contact
@@ -103,13 +104,14 @@ class WorldField:
   def problem(self, value: Any, timestep: float = 0.001) -> str | None:
     """Why ``value`` is outside the physical range (one phrase), or None."""
     unit = "" if self.unit == "-" else f" {self.unit}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)):
       return f"must be a finite number, got {value!r}"
     lo = self.low(timestep)
     if value < lo or (self.lo_open and value == lo):
-      bound = (f">= {self.lo_steps:g} timesteps ({lo:g} s" if self.lo_steps else
-               f"{'>' if self.lo_open else '>='} {lo:g}{unit} (")
-      return f"must be {bound}; {self.lo_why}), got {value!r}"
+      bound = (f">= {self.lo_steps:g} timesteps ({lo:g} s; {self.lo_why})" if self.lo_steps
+               else f"{'>' if self.lo_open else '>='} {lo:g}{unit} ({self.lo_why})")
+      return f"must be {bound}, got {value!r}"
     if value > self.hi or (self.hi_open and value == self.hi):
       return (f"must be {'<' if self.hi_open else '<='} {self.hi:g}{unit} ({self.hi_why}), "
               f"got {value!r}")
@@ -172,8 +174,9 @@ TABLE: tuple[WorldField, ...] = (
         "floor_gap", "m", FLOOR_GAP, -0.02, 0.01,
         lo_why="20 mm into the floor is 6-20 N of normal force at the paper's 300-1000 N/m, "
                "the order of its contact forces; deeper makes the maze a friction test",
-        hi_why="the 40 mm walls are capsule rods 15-25 mm above the floor: higher, they meet "
-               "the peg's rounded bottom (bottom + 15 mm) and lift it over",
+        hi_why="the shipped 40 mm walls are capsule rods 15-25 mm above the floor, which meet "
+               "the peg's straight side only up to a 10 mm gap; higher, its rounded bottom rides "
+               "over them",
         writes="the z set-point x_d,z (World.z_des), the start height (World.x0, qpos0) and "
                "the floor geom's geom_pos (the scene has a floor: SceneConfig.floor)",
         target=MAKE_WORLD,
