@@ -279,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"(f_abort 1e6), planner 'paper', trace_every 0, {args.steps} control steps per "
              f"timed call; mazes {', '.join(args.mazes)} cycled over the batch; centred "
              f"starts; {args.repeats} interleaved rounds after a warm-up; the C backend "
-             "is experimental (its contact equivalence sweep is not yet run)")
+             "is experimental (its equivalence: the section 'C physics backend')")
     bench_report.write_section(args.write, key, bench_report.section(
         key, f"{args.label}: {args.robot}, C physics backend (issue 25)", env, command, setup,
         body))

@@ -1,7 +1,10 @@
 """MuJoCo C physics under the JAX controller and planner (``RolloutConfig.backend = "c"``).
 
-EXPERIMENTAL (issue 25): the trajectory equals MJX's in free space (tests/test_backend_c.py);
-the equivalence sweep over contact-rich runs (the wall window's criterion) is not yet run.
+EXPERIMENTAL (issue 25): in free space the trajectory equals MJX's (within 1e-6 m over 1 s,
+tests/test_backend_c.py); over whole contact-rich runs it differs from MJX about as much as
+MJX does from itself under a 1 um start shift, and the equivalence sweep of 24 pegs
+(scripts/backend_equivalence.py) fails narrowly: 6 outcomes changed against 6 and 5 by
+the shifts (docs/BENCHMARKS.md, "C physics backend"). MJX stays the default.
 
 What is computed where, per 1 ms control step of a batch of B instances:
 
