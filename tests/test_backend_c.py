@@ -99,6 +99,10 @@ def test_per_instance_models_two_mazes_two_contact_patterns():
   runner = runner_lib.Runner(dataclasses.replace(cfg, backend="c"), segment=0.5)
   met, _ = runner.run(worlds, params.make("self-tuning"), keys)
   assert met["f_peak_true"][0] > 0.5 and met["f_peak_true"][1] == 0.0
+  again, _ = runner.run(worlds, params.make("self-tuning"), keys)  # a fresh C batch
+  assert runner.programs == 1  # one compiled step per batch width
+  for k in met:
+    np.testing.assert_array_equal(met[k], again[k], err_msg=k)
 
 
 @pytest.mark.slow
