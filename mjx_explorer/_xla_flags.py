@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 import warnings
+
+from mjx_explorer import compat
 
 FLAG = "--xla_cpu_use_fusion_emitters=false"
 
@@ -27,8 +28,7 @@ def _gpu_run() -> bool:
 
 
 def _backend_created() -> bool:
-  bridge = sys.modules.get("jax._src.xla_bridge")
-  return bool(bridge is not None and getattr(bridge, "_backends", None))
+  return compat.backends_created()
 
 
 def ensure() -> bool:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Collection, Mapping, Sequence
 
 from mjx_explorer import params as params_lib
+from mjx_explorer.planning import select
 from mjx_explorer.world import catalog
 from mjx_explorer.world import maze as maze_lib
 
@@ -347,18 +348,14 @@ def feasible_box(base: Mapping[str, float], names: Sequence[str], lo: Sequence[f
 # ------------------------------------------------------------------ fields that are read
 
 
-_NO_SWITCH = "is read by planner \"switch\" only (it picks the paper's or the robust planner " \
-             "per instance)"
 _PEG = "the floating peg (robot \"peg\") has no orientation control and no null space"
 IGNORED: dict[tuple[str, str], dict[str, str]] = {
-    ("planner", "paper"): {"variant": _NO_SWITCH},
-    ("planner", "robust"): {"variant": _NO_SWITCH,
-                            "reading": "a reading of the paper's planner: planner \"robust\" "
-                                       "has none (use planner \"paper\" or \"switch\")"},
+    **{("planner", p.name): select.unread(p.name) for p in select.TABLE},
     ("robot", "peg"): {"k_rot": _PEG, "zeta_rot": _PEG, "k_null": _PEG},
 }
 """Params fields that a planner or robot does not read: a value other than the default is
-refused (it would be recorded in the results as if it had been used)."""
+refused (it would be recorded in the results as if it had been used). The planners' entries
+are the planner table's (``planning.select.TABLE``, ``select.unread``)."""
 
 
 def unread(name: str, values: Any, planner: str | None = None, robot: str | None = None,

@@ -56,15 +56,17 @@ class Params:
     variant: planner variant where the rollout is built with ``planner="switch"``:
       0 = the paper's literal planner, 1 = the robust variant (a traced switch, so both
       run in one compiled sweep). Not a tunable quantity.
-    reading: how the paper's planner reads two points Sec. III-C leaves open (``planner``'s
-      module docstring; the robust variant has none: ``run`` and ``sweep`` refuse a reading
-      with planner "robust", and "switch" instances of variant 1 ignore it). 0 = the reference reading:
+    reading: how the paper's planner reads two points Sec. III-C leaves open
+      (``planning.fsm``'s module docstring; the robust variant has none: ``run`` and
+      ``sweep`` refuse a reading with planner "robust" (``planning.select.TABLE``), and
+      "switch" instances of variant 1 ignore it). 0 = the reference reading:
       Bouncing's (alpha, beta) are computed once on entering it and Eq. 18 is tested in
       Exploration only; 1 = "re-entry": Eq. 18 is also tested while Bouncing, and a robot
       stuck there enters Bouncing again (Algorithm 2's Initialization runs again); 2 =
       "every step": Algorithm 2's Initialization is re-evaluated every control step of
       Bouncing (r_trend and F_ext of that step). A traced choice, so one compiled sweep
-      compares the readings. Not a tunable quantity; the relaxed planner implements 0 only.
+      compares the readings. Not a tunable quantity; the soft logic takes it statically
+      (``planning.select.init_for``'s ``reading``), and tune's "grad" estimator runs 0 only.
     tank: 1 = the energy tank limits the self-tuning unit's stiffness changes to what it can
       pay (``control.energy``; beyond the paper), 0 = the paper's unit (the tank is only
       observed). A traced switch. Not a tunable quantity.

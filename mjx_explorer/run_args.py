@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from mjx_explorer import params as params_lib
+from mjx_explorer.planning import select
 from mjx_explorer.world import fields as fields_lib
 
 
@@ -22,9 +23,9 @@ def add(p: argparse.ArgumentParser) -> None:
   p.add_argument("--maze", default="maze1", help="shipped maze name, a .toml path, or gen:SEED")
   p.add_argument("--profile", default="self-tuning", help="high, low, self-tuning or all")
   p.add_argument("--robot", default="panda", choices=["panda", "peg"])
-  p.add_argument("--planner", default="paper", choices=["paper", "robust"],
-                 help="the paper's literal planner (default) or the robust variant "
-                      "(docs/ROBUSTNESS.md)")
+  p.add_argument("--planner", default="paper", choices=select.RUN_CHOICES,
+                 help="; ".join(f"{e.name}: {e.help}" for e in select.TABLE if e.run)
+                      + " (default paper)")
   p.add_argument("--duration", type=float, default=None,
                  help="time limit, s (default: 3 x the optimal completion time CT* = path "
                       "length / v_explore, rounded up to 5 s, at least 30 s: 80 s on maze1)")

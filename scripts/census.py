@@ -338,7 +338,7 @@ def cmd_replay(args) -> int:
 
 
 def plot_cases(cases, results, traces, png, title=None) -> None:
-  """One figure (``plotting.trajectory_figure``) of cases that share a maze."""
+  """One figure (``viz.paper.trajectory_figure``) of cases that share a maze."""
   from mjx_explorer.viz import paper as paper_plots
   n = max(len(traces[i]["t"]) for i in range(len(cases)))
 

@@ -12,7 +12,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "mjx_explorer"
 
-CORE = ("__init__", "_xla_flags", "_warp_quiet", "struct", "params", "linalg")
+CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "struct", "params", "linalg")
 """Ground floor: modules directly in the package that import no other layer."""
 
 ALLOWED = {
@@ -21,17 +21,17 @@ ALLOWED = {
     "control": {"core", "world", "control"},
     "planning": {"core", "planning"},
     "loop": {"core", "world", "control", "planning", "loop"},
-    "config": {"core", "world", "config"},
+    "config": {"core", "world", "planning", "config"},
     "study": {"core", "world", "control", "planning", "loop", "config", "study"},
     "viz": {"core", "world", "control", "planning", "loop", "config", "study", "viz"},
     "cli": {"core", "world", "control", "planning", "loop", "config", "study", "viz", "cli"},
 }
 """Layer -> the layers its modules may import."""
 
-PENDING = {("planning", "control")}
-"""Known arrows back up, (module or layer, layer it imports), each until a step of issue 14
-removes it: the planners take ``safe_norm`` from ``control.impedance`` until they import
-``linalg``. Delete an entry once its arrow is gone."""
+PENDING: set[tuple[str, str]] = set()
+"""Known arrows back up, (module or layer, layer it imports), each until a step removes it
+(the last, planning -> control for ``safe_norm``, went when the planners imported
+``linalg``). Delete an entry once its arrow is gone."""
 
 
 def layer(module: str) -> str:

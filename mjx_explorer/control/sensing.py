@@ -17,8 +17,8 @@ import numpy as np
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
-from mujoco.mjx._src import support as mjx_support
 
+from mjx_explorer import compat
 from mjx_explorer import params as params_lib
 from mjx_explorer.control import kinematics
 
@@ -69,12 +69,12 @@ def delay(line: jax.Array, f: jax.Array, latency) -> tuple[jax.Array, jax.Array]
 
 def true_contact_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:
   """Sum of the contact forces acting on the peg (3,), world frame, N (evaluation only)."""
-  contact = d._impl.contact
+  contact = compat.contacts(d)
   if contact.geom1.shape[0] == 0:
     return jnp.zeros(3)
   total = jnp.zeros(3)
   for dim in sorted(set(np.asarray(contact.dim).tolist())):
-    local, idx = mjx_support.contact_force_dim(m, d, dim)
+    local, idx = compat.contact_force_dim(m, d, dim)
     if idx.size == 0:
       continue
     world = jnp.einsum("ci,cij->cj", local[:, :3], contact.frame[idx])

@@ -2,9 +2,10 @@
 
 CT (completion time), ED (exploration distance: the length of the actual planar path),
 average and peak interaction force (estimated, as the planner saw it, and true, from the
-contact solution), max tracking error dx_max = max ||x_d - x||, time in each FSM mode,
-number of bounces, and the outcome: success (the peg passed the exit), error (the FSM
-aborted above f_abort) or timeout. Averages run over the steps before the outcome.
+contact solution), max tracking error dx_max = max ||x_d - x||, time in each FSM mode
+(``t_<key>`` of ``planning.modes``), number of bounces, and the outcome: success (the peg
+passed the exit), error (the FSM aborted above f_abort) or timeout. Averages run over the
+steps before the outcome.
 
 Soft metrics (``SoftMetrics``, the objective of ``jax.grad`` through the soft planner): with
 the gates of ``planning.logic.Soft``, survival S_t = prod (1 - p_exit) of "not yet past the
@@ -27,6 +28,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer import struct
 from mjx_explorer.control.impedance import safe_norm
 from mjx_explorer.planning import logic as logic_lib
+from mjx_explorer.planning import modes as modes_lib
 
 OUTCOMES = ("success", "error", "timeout")
 SUCCESS, ERROR, TIMEOUT = 0, 1, 2
@@ -59,7 +61,7 @@ class Accumulator:
   f_est_peak: jax.Array
   f_true_peak: jax.Array
   dx_max: jax.Array        # m
-  mode_steps: jax.Array    # (3,) int32: steps in Exploration, Bouncing, Error
+  mode_steps: jax.Array    # (N_MODES,) int32: steps in each FSM mode (``planning.modes``)
   x_last: jax.Array        # (2,) last tcp position (planar)
   energy: "EnergyAcc | None" = None  # the passivity observer (``update_energy``)
 
@@ -97,7 +99,7 @@ def init(x0: jax.Array) -> Accumulator:
   return Accumulator(
       done=jnp.zeros((), bool), outcome=jnp.asarray(TIMEOUT, jnp.int32),
       steps=jnp.zeros((), jnp.int32), path=z, f_est_sum=z, f_true_sum=z, f_est_peak=z,
-      f_true_peak=z, dx_max=z, mode_steps=jnp.zeros(3, jnp.int32), x_last=x0[:2],
+      f_true_peak=z, dx_max=z, mode_steps=jnp.zeros(modes_lib.N_MODES, jnp.int32), x_last=x0[:2],
       energy=EnergyAcc(injected=z, wanted=z, dissipated=z, port=z, drive=z, observer=z,
                        observer_min=z, nonpassive=zi, limited=zi,
                        tank_low=jnp.full((), jnp.inf, jnp.float32)))
@@ -126,7 +128,7 @@ def update(acc: Accumulator, x: jax.Array, x_des: jax.Array, f_est: jax.Array,
       f_est_peak=jnp.where(live, jnp.maximum(acc.f_est_peak, fe), acc.f_est_peak),
       f_true_peak=jnp.where(live, jnp.maximum(acc.f_true_peak, ft), acc.f_true_peak),
       dx_max=jnp.where(live, jnp.maximum(acc.dx_max, jnp.linalg.norm(x_des - x)), acc.dx_max),
-      mode_steps=acc.mode_steps + live * jax.nn.one_hot(mode, 3, dtype=jnp.int32),
+      mode_steps=acc.mode_steps + live * jax.nn.one_hot(mode, modes_lib.N_MODES, dtype=jnp.int32),
       x_last=jnp.where(live, x, acc.x_last), energy=acc.energy)
 
 
@@ -163,9 +165,7 @@ def summarize(acc: Accumulator, n_bounces, dt: float) -> dict[str, np.ndarray]:
       "f_peak": np.asarray(acc.f_est_peak),
       "f_peak_true": np.asarray(acc.f_true_peak),
       "dx_max": np.asarray(acc.dx_max),
-      "t_explore": mode_steps[..., 0] * dt,
-      "t_bounce": mode_steps[..., 1] * dt,
-      "t_error": mode_steps[..., 2] * dt,
+      **{f"t_{mode.key}": mode_steps[..., i] * dt for i, mode in enumerate(modes_lib.MODES)},
       "n_bounces": np.asarray(n_bounces),
       "x_final": np.asarray(acc.x_last),
       **_energy_summary(acc.energy, steps),

@@ -31,6 +31,7 @@ from mjx_explorer.control import sensing
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import stages as stages_lib
 from mjx_explorer.planning import fsm as planner_lib
+from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.planning import select
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import scene as scene_lib
@@ -51,7 +52,7 @@ class RolloutConfig:
     trace_every: record every k-th control step (0: no trace, metrics only).
     block: control steps per scan block between the "all done?" checks.
     planner: ``"paper"`` (the literal Algorithms 1-2 and FSM), ``"robust"`` (the robust
-      variant of ``planner_robust``) or ``"switch"`` (both, chosen per instance by the
+      variant of ``planning.robust``) or ``"switch"`` (both, chosen per instance by the
       traced ``Params.variant``: one compiled program serves a comparison sweep).
     temperature: the planner logic's temperature (None: the exact logic; ``select.init_for``).
     stages: the functions of ``control_step``'s stages (``loop/stages.py``).
@@ -125,13 +126,6 @@ def init_state(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
       f_delay=sensing.init_delay(), energy=energy_lib.init())
 
 
-def _past_exit(world: scene_lib.World, x: jax.Array) -> jax.Array:
-  rel = x - world.exit
-  along = rel @ world.exit_dir
-  across = jnp.abs(rel @ jnp.array([-world.exit_dir[1], world.exit_dir[0]]))
-  return (along > 0.0) & (across < 4.0 * world.exit_halfwidth)
-
-
 def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
                  params: params_lib.Params, state: State, slot: Any = None
                  ) -> tuple[State, TraceRow]:
@@ -142,7 +136,7 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
   plan -> stiffness -> torque -> physics.
 
   ``slot``: the planner's ring-buffer slot of this step when the caller steps a whole batch
-  in lockstep (``advance``), else None (see ``planner.push``).
+  in lockstep (``advance``), else None (see ``planning.state.record``).
   """
   stage = cfg.stages
   spec = robot_lib.get(cfg.scene.robot)
@@ -164,8 +158,8 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
     f_true = stage.true_force(m_i, d, ids.peg_geom)
 
   with jax.named_scope("observe"):  # outcome of the pose reached so far
-    success = _past_exit(world, x[:2])
-    error = state.planner.mode == planner_lib.ERROR
+    success = metrics_lib.past_exit(world, x[:2])
+    error = state.planner.mode == modes_lib.ERROR
     acc = stage.metrics(state.acc, x[:2], state.planner.x_des, f_seen[:2], f_true[:2],
                         state.planner.mode, success, error, state.acc.steps >= cfg.n_steps)
 
@@ -242,7 +236,7 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
     worlds: batched ``World``. params: one ``Params`` for all, or batched.
     state: batched ``State``. Every instance must have the same planner step count (true
       for states from ``init_batch`` advanced together, as every caller here does): the
-      history is written at one slot shared by the batch (``planner.record``).
+      history is written at one slot shared by the batch (``planning.state.record``).
     observe: what a trace records of one instance, a pytree; static (part of the program:
       pass a module-level function, not a fresh lambda per call). Needs ``cfg.trace_every``.
   """
@@ -300,9 +294,23 @@ def rollout(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
 
 def metrics(cfg: RolloutConfig, result: Result) -> dict[str, np.ndarray]:
   """Host-side per-instance metrics of a finished rollout."""
-  met = metrics_lib.summarize(result.state.acc, result.state.planner.n_bounces, cfg.dt)
-  # The wall window's overflows, as ``runner.Runner.run`` reports them (0 without a window).
-  met["window_overflow"] = (np.zeros(np.shape(result.state.acc.outcome), np.int32)
-                            if result.state.window is None
-                            else np.asarray(result.state.window.overflow))
+  return state_metrics(result.state, cfg.dt)
+
+
+def state_metrics(state: State, dt: float, gather: Callable | None = None,
+                  batch: int | None = None) -> dict[str, np.ndarray]:
+  """``metrics.summarize`` of a (batched) state, then ``window_overflow``: the refreshes of the
+  wall window at which a wall within reach found no slot, int32 (0 without a window; reported,
+  never hidden). The one copy of both for ``metrics`` and ``runner.Runner.run``.
+
+  ``gather``: host copy of a tree (``sharding.gather`` for a sharded state; None: the arrays
+  as they are); ``batch``: keep the first ``batch`` instances (drops a runner's padded
+  lanes), None for all.
+  """
+  gather = gather or (lambda tree: tree)
+  keep = (lambda x: x) if batch is None else (lambda x: x[:batch])
+  acc, n_bounces = jax.tree_util.tree_map(keep, gather((state.acc, state.planner.n_bounces)))
+  met = metrics_lib.summarize(acc, n_bounces, dt)
+  met["window_overflow"] = (np.zeros(np.shape(acc.outcome), np.int32) if state.window is None
+                            else keep(np.asarray(gather(state.window.overflow))))
   return met

@@ -54,8 +54,9 @@ import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
 from mjx_explorer import struct
-from mjx_explorer.control.impedance import safe_norm, safe_normalise
+from mjx_explorer.linalg import safe_norm, safe_normalise
 from mjx_explorer.planning import logic as logic_lib
+from mjx_explorer.planning import modes
 from mjx_explorer.planning.logic import F_SCALE, R_SCALE, RND_LOG_SCALE
 from mjx_explorer.planning.state import (  # noqa: F401  (the planner's names, re-exported)
     BOUNCE, ERROR, EXPLORE, MODE_NAMES, PlannerState, init, past, push, record, tick)
@@ -263,5 +264,6 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
   state = record(state, x, slot)
   reenter, renew = lg.readings(params)
   state, moves = transition(state, x, f, params, reenter=reenter, renew=renew)
-  state = lg.branches((exploration, bouncing, hold), state, moves.weights, x, f, params, dt)
+  updates = modes.ordered(explore=exploration, bounce=bouncing, error=hold)
+  state = lg.branches(updates, state, moves.weights, x, f, params, dt)
   return tick(state)

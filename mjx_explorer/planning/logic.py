@@ -19,9 +19,9 @@ every gate is the exact comparison and the soft planner is the hard one
 (tests/test_logic.py, tests/test_relaxed.py).
 
 Exactness (the regression files compare results bit for bit): every ``Hard`` method is the
-expression ``planner.py`` used (``jnp.where`` and ``lax.switch`` selections, never a 0/1
-blend, which is not bitwise the value selected), every ``Soft`` method the expression of the
-former ``relaxed.py``, and ``Soft`` slices the mode weights afresh at every use, as it did,
+expression the former ``planner.py`` used (``jnp.where`` and ``lax.switch`` selections,
+never a 0/1 blend, which is not bitwise the value selected), every ``Soft`` method the
+expression of the former ``relaxed.py``, and ``Soft`` slices the mode weights afresh at every use, as it did,
 so that reverse mode sums the cotangents in the same order. The logic is a static choice
 (``of``: a Python ``if`` on whether the planner state carries soft fields).
 """
@@ -36,7 +36,8 @@ from typing import Any, Callable, ClassVar, Sequence
 import jax
 import jax.numpy as jnp
 
-from mjx_explorer.control.impedance import safe_normalise
+from mjx_explorer.linalg import safe_normalise
+from mjx_explorer.planning.modes import BOUNCE, ERROR, EXPLORE
 
 TEMPERATURE = 0.5
 """Default temperature T, dimensionless (gate width T s)."""
@@ -154,12 +155,12 @@ class Hard:
     return n + c.astype(jnp.int32)
 
   def masses(self, state):
-    """(E, B, R): the mode of ``state`` as three bools."""
-    return state.mode == 0, state.mode == 1, state.mode == 2
+    """(E, B, R): the mode of ``state`` as three bools (``planning.modes``)."""
+    return state.mode == EXPLORE, state.mode == BOUNCE, state.mode == ERROR
 
   def modes(self, e, b, r):
     """(int32 mode, (3,) one-hot bools) from the new masses (Error first, as the FSM)."""
-    mode = jnp.where(r, 2, jnp.where(b, 1, 0)).astype(jnp.int32)
+    mode = jnp.where(r, ERROR, jnp.where(b, BOUNCE, EXPLORE)).astype(jnp.int32)
     return mode, jnp.stack([e, b, r])
 
   def ages(self, state, stays, weights):
@@ -247,7 +248,7 @@ class Soft:
 
   def masses(self, state):
     w = state.soft.weights
-    return w[0], w[1], w[2]
+    return w[EXPLORE], w[BOUNCE], w[ERROR]
 
   def modes(self, e, b, r):
     """(argmax mode, (3,) weights) from the new masses, renormalised: float32 rounding

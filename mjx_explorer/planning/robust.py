@@ -66,8 +66,8 @@ import jax
 import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.control.impedance import safe_norm, safe_normalise
-from mjx_explorer.planning import fsm
+from mjx_explorer.linalg import safe_norm, safe_normalise
+from mjx_explorer.planning import fsm, modes
 from mjx_explorer.planning.logic import HARD
 from mjx_explorer.planning.state import PlannerState, past, record, tick
 
@@ -369,5 +369,6 @@ def step(state: PlannerState, x: jax.Array, f: jax.Array, params: params_lib.Par
       f_ref=jnp.where(enter, safe_normalise(f_n, jnp.zeros(2, jnp.float32)), rb.f_ref),
       reversals=jnp.where(enter, 0, rb.reversals),
       rev_count=jnp.where(enter, state.count, rb.rev_count)))
-  state = HARD.branches((exploration, bouncing, fsm.hold), state, None, x, f, params, dt)
+  updates = modes.ordered(explore=exploration, bounce=bouncing, error=fsm.hold)
+  state = HARD.branches(updates, state, None, x, f, params, dt)
   return tick(state)

@@ -1,4 +1,11 @@
-"""Which planner runs: the one place that reads ``RolloutConfig.planner`` and the logic.
+"""Which planner runs: the one table of planners (``TABLE``) and the one place that reads
+``RolloutConfig.planner``.
+
+Each ``Planner`` entry says how the planner starts (its state layout), its FSM step, which
+of the planner-specific ``Params`` fields (``OWN_FIELDS``) it reads, whether it has a soft
+logic and whether ``run --planner`` offers it. ``NAMES`` (the config's ``planner`` choices,
+``study.configs.PLANNERS``), ``RUN_CHOICES`` (``run --planner``) and ``unread`` (the
+fields-that-are-read rule of ``config.IGNORED``) derive from it: a new planner is one entry.
 
 Planners: ``"paper"`` (the literal Algorithms 1-2 and FSM, ``planning.fsm``), ``"robust"``
 (``planning.robust``) and ``"switch"`` (both in one program, chosen per instance by the
@@ -10,6 +17,7 @@ statically, ``state.init``).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable
 
 import jax
@@ -19,29 +27,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.planning import fsm, robust
 from mjx_explorer.planning import state as state_lib
 
-PLANNERS = ("paper", "robust", "switch")
-"""The planners ``RolloutConfig.planner`` names."""
-
 StepFn = Callable[..., state_lib.PlannerState]
-
-
-def check(planner: str, temperature: Any = None) -> None:
-  """Raises ValueError for an unknown planner, or a soft logic of another planner than the
-  paper's (the robust rules exist under the exact logic only)."""
-  if planner not in PLANNERS:
-    hint = "; the soft planner is \"paper\" with a temperature" if planner == "relaxed" else ""
-    raise ValueError(f"planner: unknown planner {planner!r} (choose {', '.join(PLANNERS)}"
-                     f"{hint})")
-  if temperature is not None and planner != "paper":
-    raise ValueError(f"planner {planner!r}: the soft logic (a temperature) runs the paper's "
-                     "planner only")
-
-
-def has_reading(planner: str) -> bool:
-  """Whether ``Params.reading`` means anything to the planner: the robust FSM has none (the
-  one rule the configs and the command line refuse a reading by)."""
-  check(planner)
-  return planner != "robust"
 
 
 def _switch(state: state_lib.PlannerState, x: jax.Array, f: jax.Array,
@@ -56,11 +42,99 @@ def _switch(state: state_lib.PlannerState, x: jax.Array, f: jax.Array,
   return merged.replace(history=paper.history)
 
 
+OWN_FIELDS: dict[str, str] = {
+    "variant": "is read by planner {readers} only (it picks the paper's or the robust planner "
+               "per instance)",
+    "reading": "a reading of the paper's planner: planner \"{name}\" has none (use planner "
+               "{readers})",
+}
+"""The ``Params`` fields that only some planners read, each with the reason a planner that
+does not read it refuses a value (``{name}``: that planner, ``{readers}``: those that read
+it). Every other ``Params`` field is read by every planner or by the controller."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Planner:
+  """One planner.
+
+  Attributes:
+    name: its ``RolloutConfig.planner`` value.
+    step: the FSM step ``(state, x, f, params, dt, slot=None) -> state``.
+    reads: the ``OWN_FIELDS`` it reads (the others are refused when set, ``unread``).
+    robust: its state carries ``state.RobustFields`` (``init_for``).
+    soft: it runs under the soft logic too (a temperature; else the exact logic only).
+    run: ``run --planner`` offers it (``switch`` serves comparison sweeps).
+    help: one line, for ``--help`` texts.
+  """
+
+  name: str
+  step: StepFn
+  reads: tuple[str, ...]
+  robust: bool
+  soft: bool
+  run: bool
+  help: str
+
+
+TABLE: tuple[Planner, ...] = (
+    Planner("paper", fsm.step, reads=("reading",), robust=False, soft=True, run=True,
+            help="the paper's literal Algorithms 1-2 and FSM (planning.fsm)"),
+    Planner("robust", robust.step, reads=(), robust=True, soft=False, run=True,
+            help="the robust variant (planning.robust, docs/ROBUSTNESS.md)"),
+    Planner("switch", _switch, reads=("reading", "variant"), robust=True, soft=False,
+            run=False, help="both in one program, Params.variant 0 (paper) or 1 (robust) per "
+                            "instance"),
+)
+"""The planners, in the order the configs list them."""
+
+BY_NAME: dict[str, Planner] = {p.name: p for p in TABLE}
+NAMES: tuple[str, ...] = tuple(BY_NAME)
+"""The planners ``RolloutConfig.planner`` names (a sweep or tuning config's ``planner``)."""
+RUN_CHOICES: tuple[str, ...] = tuple(p.name for p in TABLE if p.run)
+"""The choices of ``run --planner``."""
+
+
+def get(planner: str) -> Planner:
+  """The table entry of ``planner``; ValueError naming the choices for an unknown one."""
+  if planner not in BY_NAME:
+    hint = "; the soft planner is \"paper\" with a temperature" if planner == "relaxed" else ""
+    raise ValueError(f"planner: unknown planner {planner!r} (choose {', '.join(NAMES)}"
+                     f"{hint})")
+  return BY_NAME[planner]
+
+
+def check(planner: str, temperature: Any = None) -> None:
+  """Raises ValueError for an unknown planner, or a soft logic of a planner that has none
+  (the robust rules exist under the exact logic only)."""
+  if not get(planner).soft and temperature is not None:
+    soft = " or ".join("the paper's" if p.name == "paper" else f"the {p.name!r}"
+                       for p in TABLE if p.soft)
+    raise ValueError(f"planner {planner!r}: the soft logic (a temperature) runs {soft} "
+                     "planner only")
+
+
+def readers(field: str) -> tuple[str, ...]:
+  """The planners that read the planner-specific ``Params`` field ``field``."""
+  return tuple(p.name for p in TABLE if field in p.reads)
+
+
+def unread(planner: str) -> dict[str, str]:
+  """``{field: reason}``: the ``OWN_FIELDS`` that ``planner`` does not read, each with why
+  a value is refused (``config.IGNORED``)."""
+  entry = get(planner)
+  return {field: why.format(name=planner,
+                            readers=" or ".join(f"\"{r}\"" for r in readers(field)))
+          for field, why in OWN_FIELDS.items() if field not in entry.reads}
+
+
+def has_reading(planner: str) -> bool:
+  """Whether ``Params.reading`` means anything to the planner (the robust FSM has none)."""
+  return "reading" in get(planner).reads
+
+
 def step_for(planner: str) -> StepFn:
-  """The FSM step ``(state, x, f, params, dt, slot=None) -> state`` of a planner (looked up
-  at each call, so that a benchmark may swap ``fsm.step``)."""
-  check(planner)
-  return {"paper": fsm.step, "robust": robust.step, "switch": _switch}[planner]
+  """The FSM step ``(state, x, f, params, dt, slot=None) -> state`` of a planner."""
+  return get(planner).step
 
 
 def init_for(planner: str, x0: jax.Array, heading: jax.Array, temperature: Any = None,
@@ -70,10 +144,10 @@ def init_for(planner: str, x0: jax.Array, heading: jax.Array, temperature: Any =
 
   ``temperature``: None for the exact logic, else T of the soft one, whose static
   ``reading`` this is (the exact logic reads ``Params.reading``). The robust fields are
-  carried by "robust" and "switch".
+  carried by the planners whose entry says ``robust`` ("robust" and "switch").
   """
   check(planner, temperature)
-  return state_lib.init(x0, heading, history_len, temperature, robust=planner != "paper",
+  return state_lib.init(x0, heading, history_len, temperature, robust=get(planner).robust,
                         reading=reading)
 
 

@@ -17,12 +17,10 @@ import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
 from mjx_explorer import struct
-from mjx_explorer.control.impedance import safe_normalise
+from mjx_explorer.linalg import safe_normalise
 from mjx_explorer.planning.logic import steps
-
-EXPLORE, BOUNCE, ERROR = 0, 1, 2
-MODE_NAMES = ("Exploration", "Bouncing", "Error")
-"""Names of the FSM modes, indexed by mode."""
+from mjx_explorer.planning.modes import BOUNCE, ERROR, EXPLORE, N_MODES  # noqa: F401
+from mjx_explorer.planning.modes import NAMES as MODE_NAMES  # noqa: F401  (planning.modes)
 
 
 @struct.dataclass
@@ -30,7 +28,7 @@ class SoftFields:
   """The soft logic's own memory.
 
   Attributes:
-    weights: (3,) mode weights w_E, w_B, w_R; sum 1.
+    weights: (N_MODES,) mode weights w_E, w_B, w_R (``planning.modes``); sum 1.
     in_bounce: float, mean age of the Bouncing mass, steps (the window of ``reading`` 1;
       None under the other readings, which do not trace it).
     temperature: float, T of every gate (not differentiated).
@@ -126,7 +124,7 @@ def init(x0: jax.Array, heading_xy: jax.Array, history_len: int = params_lib.MAX
   flag = jnp.bool_(False) if exact else jnp.float32(0.0)
   count = jnp.int32(0) if exact else jnp.float32(0.0)
   soft = None if exact else SoftFields(
-      weights=jax.nn.one_hot(EXPLORE, 3, dtype=jnp.float32),
+      weights=jax.nn.one_hot(EXPLORE, N_MODES, dtype=jnp.float32),
       in_bounce=jnp.float32(0.0) if int(reading) == 1 else None,
       temperature=jnp.asarray(temperature, jnp.float32), reading=int(reading))
   extra = None if not robust else RobustFields(

@@ -18,7 +18,7 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import metrics as metrics_lib
-from mjx_explorer.planning import state as planner_state
+from mjx_explorer.planning.modes import BOUNCE, ERROR
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import stats
 from mjx_explorer.world import catalog
@@ -28,7 +28,6 @@ from mjx_explorer.world import scene as scene_lib
 SHIPPED = ("l_corner", "maze1", "maze2", "maze3")
 TRACE_KEYS = ("t", "x", "x_des", "f_est", "f_true", "mode", "u1")
 PROFILES = tuple(params_lib.PROFILES)
-EXPLORE, BOUNCE, ERROR = planner_state.EXPLORE, planner_state.BOUNCE, planner_state.ERROR
 
 
 @dataclasses.dataclass(frozen=True)

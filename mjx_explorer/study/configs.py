@@ -19,13 +19,15 @@ from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
+from mjx_explorer.planning import select
 from mjx_explorer.study import input_limits
 from mjx_explorer.world import catalog
 from mjx_explorer.world import limits
 from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
-PLANNERS = ("paper", "robust", "switch")
+PLANNERS = select.NAMES
+"""The ``planner`` choices (``planning.select.TABLE``)."""
 BACKENDS = ("mjx", "c")
 """Physics backends (``rollout.RolloutConfig.backend``; ``c`` is MuJoCo C, experimental)."""
 ESTIMATORS = ("grad", "es")
@@ -129,7 +131,7 @@ class SweepConfig:
     mazes: maze specs: shipped name, path, ``gen:<seed>`` or ``gen:*`` (one per instance).
     lateral: start offset range, m. heading: start heading range, deg.
     source: the file it came from (for messages).
-    planner: ``"paper"``, ``"robust"`` or ``"switch"`` (``RolloutConfig.planner``; with
+    planner: a name of ``planning.select.TABLE`` (``RolloutConfig.planner``; with
       ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
     window, window_every: the wall window (``WINDOW``).
     backend: the physics, ``"mjx"`` or ``"c"`` (``RolloutConfig.backend``).

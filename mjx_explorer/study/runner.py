@@ -17,7 +17,6 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import backend_c
-from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import progress as progress_lib
@@ -115,12 +114,7 @@ class Runner:
     trace = None
     if traces:
       trace = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0)[:, :batch], *traces)
-    acc, n_bounces = jax.tree_util.tree_map(lambda x: x[:batch], sharding.gather(
-        (state.acc, state.planner.n_bounces)))
-    met = metrics_lib.summarize(acc, n_bounces, self.cfg.dt)
-    # The wall window's overflows: reported, never hidden (0 without a window).
-    met["window_overflow"] = (np.zeros(batch, np.int32) if state.window is None else
-                              np.asarray(sharding.gather(state.window.overflow))[:batch])
+    met = rollout_lib.state_metrics(state, self.cfg.dt, gather=sharding.gather, batch=batch)
     return met, trace
 
   def run_batch(self, batch: batches_lib.Batch, **options) -> tuple[dict, Any]:

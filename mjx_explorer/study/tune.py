@@ -10,8 +10,8 @@ is CT relative to the optimal time; an episode that does not pass the exit count
 horizon). Two estimators of dJ/du feed the same loop:
 
   ``"grad"``: pathwise, ``jax.grad`` through the MJX closed loop with the relaxed planner
-    (``relaxed.soft_rollout``: sigmoid gates of temperature T, soft metrics, checkpointed
-    blocks of steps); per-instance gradients, non-finite ones counted and left out.
+    (``loop.differentiable.soft_rollout``: sigmoid gates of temperature T, soft metrics,
+    checkpointed blocks of steps); per-instance gradients, non-finite ones counted and left out.
   ``"es"``: evolution strategies on the EXACT planner: P antithetic Gaussian perturbations
     u +- sigma eps_k, all (2P + 1) x n_train rollouts in one vmapped program, then
     g = mean_{k, i} (J+_{k,i} - J-_{k,i}) eps_k / (2 sigma) over finite pairs.

@@ -18,10 +18,11 @@ from typing import Sequence
 
 import numpy as np
 
-from mjx_explorer.planning import fsm as planner_lib
+from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.world import maze as maze_lib
 
-MODE_COLOURS = ("tab:green", "tab:orange", "tab:red")
+MODE_COLOURS = modes_lib.COLOURS
+"""Colour of each FSM mode, indexed by mode (``planning.modes``)."""
 
 
 def _plt():
@@ -77,9 +78,10 @@ def draw_trajectory(ax, trace, index: int = 0, k_max: float | None = None,
     if first > 0:
       after[first - 1] = x[first - 1]  # joined to the live path
     ax.plot(after[:, 0], after[:, 1], color="0.6", lw=0.8, label="after the outcome", zorder=4)
-  for m, colour in enumerate(MODE_COLOURS):
+  for m, mode_info in enumerate(modes_lib.MODES):
     pts = np.where((mode[:, None] == m) & live[:, None], x, np.nan)
-    ax.plot(pts[:, 0], pts[:, 1], color=colour, lw=2.0, label=planner_lib.MODE_NAMES[m], zorder=4)
+    ax.plot(pts[:, 0], pts[:, 1], color=mode_info.colour, lw=2.0, label=mode_info.name,
+            zorder=4)
   x = x[live]
   n = len(x)
   if n > 2 and arrows:

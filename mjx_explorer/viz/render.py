@@ -33,7 +33,7 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout as rollout_lib
-from mjx_explorer.planning import fsm as planner_lib
+from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene as scene_lib
 
@@ -52,7 +52,7 @@ GL_HINT = ("set MUJOCO_GL=egl (GPU) or MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa
 @dataclasses.dataclass
 class Recording:
   """One instance replayed: the trace (time-major, batch axis of 1, as ``Runner.run``
-  returns it, so ``plotting`` takes it with index 0), qpos per row, done per row, metrics."""
+  returns it, so ``viz.paper``'s figures take it with index 0), qpos per row, done per row, metrics."""
 
   trace: Any                 # rollout.TraceRow of numpy arrays, (T, 1, ...)
   qpos: np.ndarray           # (T, nq)
@@ -269,7 +269,7 @@ def frames(rec: Recording, width: int = 320, height: int = 240,
       decorate(renderer.scene, x, np.asarray(tr.u1[i, 0]) if ellipsoid else None, k_max, k_min,
                np.asarray(tr.f_est[i, 0]) if force else None, np.asarray(tr.x_des[i, 0]))
       img = renderer.render().copy()
-      mode = planner_lib.MODE_NAMES[int(tr.mode[i, 0])]
+      mode = modes_lib.NAMES[int(tr.mode[i, 0])]
       text = f"{label}  t = {float(tr.t[i, 0]):5.1f} s  {mode}".strip()
       out.append(_label(img, text))
   finally:
