@@ -194,8 +194,9 @@ def cmd_run(args: argparse.Namespace) -> int:
   try:
     geometry = scenes_lib.apply_instance(instances_lib.Instance(args.maze, **world),
                                          scene).geometry()
-  except maze_lib.MazeError as err:
-    raise UserError(f"{args.scene + ': ' if scene else ''}{err}") from None
+  except maze_lib.MazeError as err:  # a maze file's errors name it; a name is --maze's
+    where = f"{args.scene}: " if scene else "" if Path(args.maze).is_file() else "--maze "
+    raise UserError(f"{where}{err}") from None
   for name, v in overrides.items():  # a field the planner or robot does not read: refused
     problem = config_lib.unread(name, v, args.planner, args.robot)
     if problem:

@@ -148,6 +148,7 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
   name = Path(source).stem if c["name"] is None else c["name"]
   if not c["factors"]:
     raise error(source, "factors", "no factors: give name = [lo, hi] for at least one")
+  _check_size(c, source)
   bounds = {k: _factor(k, v, source) for k, v in c["factors"].items()}
   try:
     instances_lib.geometry(c["maze"])
@@ -166,6 +167,23 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
       c["rounds"], c["refine"], c["batch"], c["lateral"], c["heading"], scene, c["scene_out"],
       c["out"] or f"runs/{name}", tuple(bounds), tuple(b[0] for b in bounds.values()),
       tuple(b[1] for b in bounds.values()), tuple(sorted(c["weights"].items())), source)
+
+
+def _check_size(c: Mapping[str, Any], source: str) -> None:
+  """A calibration whose instances or design would not fit in memory, or whose batch is
+  more than a round holds, is refused before any file (issue 26: a huge ``candidates``
+  was a traceback after the manifest was written)."""
+  per = 3 * c["starts"]  # the three profiles' starts of one candidate
+  config_lib.check_memory(per, config_lib.PLANNED_BYTES, source, "starts",
+                          "instances per candidate")
+  config_lib.check_memory((c["candidates"] + 1) * per, config_lib.PLANNED_BYTES, source,
+                          "candidates", "instances per round")
+  config_lib.check_memory(c["candidates"] ** 2 * len(c["factors"]), 8, source, "candidates",
+                          "pairwise distances of the maximin design")
+  if c["batch"] > c["candidates"] + 1:
+    raise error(source, "batch", f"{c['batch']} candidates per compiled batch, more than a "
+                f"round holds (candidates + 1 = {c['candidates'] + 1}, with the baseline); the "
+                "rest would be padding: lower it")
 
 
 def load(path: str | Path) -> CalibrateConfig:

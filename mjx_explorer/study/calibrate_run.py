@@ -189,6 +189,7 @@ def main(args: argparse.Namespace) -> int:
   """``mjx-explorer calibrate CONFIG.toml [--out DIR] [--quiet]``."""
   data = config_lib.read_toml(args.config)
   if getattr(args, "scene", None):
+    scenes_lib.load(args.scene)  # its errors name the --scene file, not the config's key
     data = {**data, "scene": args.scene}  # --scene replaces the config's base scene
   config = cal.parse(data, args.config)
   res = config_lib.resumable(lambda: run(config, args.out, quiet=args.quiet),

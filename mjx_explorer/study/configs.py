@@ -215,6 +215,10 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   c = config_lib.check(data, SWEEP, source)
   config_lib.check_memory(c["instances"], config_lib.PLANNED_BYTES, source, "instances",
                           "instances")
+  if c["chunk"] is not None and c["chunk"] > c["instances"]:  # padding lanes, no more work
+    raise error(source, "chunk", f"{c['chunk']} lanes per compiled batch, more than the "
+                f"{c['instances']} instances; the rest would be padding: lower it or leave "
+                "it out")
   name = Path(source).stem if c["name"] is None else c["name"]
   fixed = config_lib.param_values(c["params"], source)
   world_grid = world_grid_values(c["grid"], c["world"], source)
@@ -431,6 +435,10 @@ def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
     raise error(source, "heldout.seed", "same generated mazes as the training set: use "
                 "another seed")
   o, es = c["optimizer"], c["es"]
+  if c["estimator"] == "es":  # (2P + 1) x the training instances in one program
+    config_lib.check_memory((2 * es["population"] + 1) * (len(train.mazes) + train.n_generated)
+                            * train.starts, config_lib.PLANNED_BYTES, source, "es.population",
+                            "instances per ES iteration")
   return TuneConfig(
       name, c["robot"], c["duration"], c["seed"], c["out"] or f"runs/{name}", c["estimator"],
       c["iterations"], Objective(**c["objective"]), tuple(base.items()), names, lo, hi,

@@ -157,10 +157,9 @@ TABLE: tuple[WorldField, ...] = (
         writes="geom_solimp[:, 2] of every colliding geom", target=CONTACT,
         help="contact solimp width (penetration over which the impedance rises)"),
     WorldField(
-        "channel_width", "m", None, limits.PEG_DIAMETER + limits.CLEARANCE, 0.15,
-        lo_why="the 30 mm peg plus 2 mm clearance",
-        hi_why="five peg diameters: wider, no wall is within the peg's reach; also catches "
-               "a width in mm",
+        "channel_width", "m", None, limits.PEG_DIAMETER + limits.CLEARANCE,
+        limits.MAX_CHANNEL_WIDTH, lo_why="the 30 mm peg plus 2 mm clearance",
+        hi_why=limits.MAX_CHANNEL_WIDTH_WHY,
         writes="the maze family member's walls (catalog.family)", target=GEOMETRY,
         help="maze family: free channel width (each maze checks its own members)"),
     WorldField(

@@ -17,6 +17,11 @@ PEG_DIAMETER = 0.030
 """m: the paper's peg (Kato et al. 2022, Sec. IV: 30 mm); ``robot.PEG_RADIUS`` is half of it."""
 CLEARANCE = 0.002
 """m: the smallest free width a channel must leave beside the peg (both sides together)."""
+MAX_CHANNEL_WIDTH = 0.15
+"""m: the widest channel, five peg diameters: wider, no wall is within the peg's reach and
+the maze is no constraint; it also catches a width given in mm."""
+MAX_CHANNEL_WIDTH_WHY = ("five peg diameters: wider, no wall is within the peg's reach; also "
+                         "catches a width in mm")
 START_TOLERANCE = 0.002
 """m: how far the peg may start inside a wall, a few times the contact's penetration under
 load: the contact pushes it back into the channel (the +-8 mm starts of the studies touch the
@@ -56,6 +61,9 @@ def channel_problem(channel_width: float) -> str | None:
   if not channel_width >= least:
     return (f"must be >= {least:g} m (the {PEG_DIAMETER * 1e3:g} mm peg plus "
             f"{CLEARANCE * 1e3:g} mm clearance), got {channel_width:g}")
+  if channel_width > MAX_CHANNEL_WIDTH:
+    return (f"must be <= {MAX_CHANNEL_WIDTH:g} m ({MAX_CHANNEL_WIDTH_WHY}), "
+            f"got {channel_width:g}")
   return None
 
 
