@@ -128,7 +128,8 @@ def update(acc: Accumulator, x: jax.Array, x_des: jax.Array, f_est: jax.Array,
       f_est_peak=jnp.where(live, jnp.maximum(acc.f_est_peak, fe), acc.f_est_peak),
       f_true_peak=jnp.where(live, jnp.maximum(acc.f_true_peak, ft), acc.f_true_peak),
       dx_max=jnp.where(live, jnp.maximum(acc.dx_max, jnp.linalg.norm(x_des - x)), acc.dx_max),
-      mode_steps=acc.mode_steps + live * jax.nn.one_hot(mode, modes_lib.N_MODES, dtype=jnp.int32),
+      mode_steps=acc.mode_steps + live * jax.nn.one_hot(mode, modes_lib.N_MODES,
+                                                        dtype=jnp.int32),
       x_last=jnp.where(live, x, acc.x_last), energy=acc.energy)
 
 

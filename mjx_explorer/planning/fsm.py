@@ -217,9 +217,9 @@ def transition(state: PlannerState, x: jax.Array, f: jax.Array, params: params_l
   mode, w = lg.modes(lg.or_(stay_e, to_explore), lg.or_(stay_b, to_bounce),
                      lg.or_(r, lg.and_(lg.or_(e, b), p_err)))
   state = lg.ages(state, (stay_e, stay_b, r), w)
-  entering = lg.share(to_bounce, w[1])
+  entering = lg.share(to_bounce, w[BOUNCE])
   if renew is not False:
-    entering = lg.where(lg.flag(renew), lg.share(w[1], w[1]), entering)
+    entering = lg.where(lg.flag(renew), lg.share(w[BOUNCE], w[BOUNCE]), entering)
   r_trend = x - past(state, x, params.m)
   trend = lg.latch(state.bounce_trend, r_trend, entering)
   force = lg.latch(state.bounce_force, f, entering)

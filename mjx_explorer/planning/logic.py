@@ -21,9 +21,10 @@ every gate is the exact comparison and the soft planner is the hard one
 Exactness (the regression files compare results bit for bit): every ``Hard`` method is the
 expression the former ``planner.py`` used (``jnp.where`` and ``lax.switch`` selections,
 never a 0/1 blend, which is not bitwise the value selected), every ``Soft`` method the
-expression of the former ``relaxed.py``, and ``Soft`` slices the mode weights afresh at every use, as it did,
-so that reverse mode sums the cotangents in the same order. The logic is a static choice
-(``of``: a Python ``if`` on whether the planner state carries soft fields).
+expression of the former ``relaxed.py``, and ``Soft`` slices the mode weights afresh at
+every use, as it did, so that reverse mode sums the cotangents in the same order. The logic
+is a static choice (``of``: a Python ``if`` on whether the planner state carries soft
+fields). The modes' order is ``planning.modes.MODES``.
 """
 
 from __future__ import annotations
@@ -260,10 +261,10 @@ class Soft:
   def ages(self, state, stays, weights):
     """Mean ages of the Exploration and Bouncing masses: the mass that stays ages, the mass
     entering is new (``weights`` sliced at each use: see the module docstring)."""
-    state = state.replace(in_mode=state.in_mode * share(stays[0], weights[0]))
+    state = state.replace(in_mode=state.in_mode * share(stays[EXPLORE], weights[EXPLORE]))
     if state.soft.in_bounce is None:  # tracked for reading 1 only
       return state
-    in_bounce = state.soft.in_bounce * share(stays[1], weights[1])
+    in_bounce = state.soft.in_bounce * share(stays[BOUNCE], weights[BOUNCE])
     return state.replace(soft=state.soft.replace(in_bounce=in_bounce))
 
   def bounce_age(self, state):
