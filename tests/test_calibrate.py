@@ -45,6 +45,26 @@ def test_profile_stats_use_successes_and_fall_back_for_forces():
   assert none["f_avg"] == pytest.approx(70 / 3)  # all starts when none completes
 
 
+@pytest.mark.parametrize("kind", ["lhs", "maximin"])
+def test_every_latin_hypercube_has_one_point_per_stratum(kind):
+  pts = design.points(kind, np.random.default_rng(3), 11, 4)
+  assert pts.shape == (11, 4) and ((0 <= pts) & (pts < 1)).all()
+  for j in range(4):
+    assert sorted(np.floor(pts[:, j] * 11).astype(int)) == list(range(11))
+
+
+def test_sobol_design_and_the_former_design_reproduces():
+  """Issue 24: scipy.stats.qmc replaces the hand-written design by default; a config that
+  says design = "maximin" draws exactly the former points (its history reproduces)."""
+  sob = design.points("sobol", np.random.default_rng(0), 16, 3)
+  for j in range(3):  # 16 = 2^4 scrambled Sobol points: one in each sixteenth per axis
+    assert sorted(np.floor(sob[:, j] * 16).astype(int)) == list(range(16))
+  assert np.array_equal(design.points("maximin", np.random.default_rng([5, 0]), 6, 2),
+                        design.maximin_lhs(np.random.default_rng([5, 0]), 6, 2))
+  with pytest.raises(ValueError, match="design"):
+    design.points("grid", np.random.default_rng(0), 4, 2)
+
+
 def test_latin_hypercube_has_one_point_per_stratum():
   pts = design.maximin_lhs(np.random.default_rng(0), 9, 3)
   for j in range(3):

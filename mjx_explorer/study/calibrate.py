@@ -13,7 +13,7 @@ P_all = p_high p_low p_self (success rates; independent trials, as the paper's t
 the metrics m of CT, ED, F_avg, dx_max averaged over the profile's successes (F_avg and
 dx_max over all its starts when none succeeds; CT and ED then count an error of 1).
 
-Search: a maximin Latin hypercube over the factor box (``design``; space-filling, no
+Search: a Latin hypercube over the factor box (``design``: scipy.stats.qmc by default; space-filling, no
 gradient through aborts and contact needed), then ``rounds - 1`` refinements, each a new
 hypercube in a box around the best candidate so far, ``refine`` times smaller per round;
 the baseline (the base scene, no factor changed) runs first. Each candidate's row is
@@ -68,6 +68,9 @@ SCHEMA: config_lib.Schema = {
     "starts": Field("int", 8, lo=1), "candidates": Field("int", 16, lo=1),
     "rounds": Field("int", 1, lo=1), "refine": Field("num", 0.35, positive=True),
     "batch": Field("int", 1, lo=1),
+    "design": Field("choice", "lhs", choices=design_lib.DESIGNS,
+                    unit="lhs: scipy.stats.qmc Latin hypercube (centred-discrepancy optimised); "
+                         "sobol: scrambled Sobol; maximin: the former hand-written design"),
     "lateral": Field("range", (-0.006, 0.006)), "heading": Field("range", (-6.0, 6.0), hi=limits.MAX_HEADING,
                                                   hi_why=limits.MAX_HEADING_WHY),
     "scene": Field("str", None, what="a scene preset path", nonempty=True),
@@ -103,6 +106,7 @@ class CalibrateConfig:
   hi: tuple[float, ...]
   weights: tuple[tuple[str, float], ...]
   source: str = "<config>"
+  design: str = "lhs"
 
   def to_dict(self) -> dict:
     """What the results depend on (hashed; ``out`` and ``scene_out`` left out)."""
@@ -113,7 +117,9 @@ class CalibrateConfig:
             "scene": None if self.scene is None else {"world": dict(self.scene.world),
                                                       "params": dict(self.scene.params)},
             "factors": {n: [a, b] for n, a, b in zip(self.names, self.lo, self.hi)},
-            "weights": dict(self.weights)}
+            "weights": dict(self.weights),
+            # only where not the former design: the hashes of configs made with it stay
+            **({"design": self.design} if self.design != "maximin" else {})}
 
   @property
   def hash(self) -> str:
@@ -166,7 +172,8 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
       name, c["seed"], c["robot"], c["duration"], c["maze"], c["starts"], c["candidates"],
       c["rounds"], c["refine"], c["batch"], c["lateral"], c["heading"], scene, c["scene_out"],
       c["out"] or f"runs/{name}", tuple(bounds), tuple(b[0] for b in bounds.values()),
-      tuple(b[1] for b in bounds.values()), tuple(sorted(c["weights"].items())), source)
+      tuple(b[1] for b in bounds.values()), tuple(sorted(c["weights"].items())), source,
+      c["design"])
 
 
 def _check_size(c: Mapping[str, Any], source: str) -> None:
@@ -237,7 +244,7 @@ def values_of(config: CalibrateConfig, u: np.ndarray) -> dict[str, float]:
 def round_points(config: CalibrateConfig, r: int, best_u: np.ndarray | None) -> np.ndarray:
   """The unit-cube points of round ``r`` (0: the whole box; later: around ``best_u``)."""
   rng = np.random.default_rng([config.seed, r])
-  pts = design_lib.maximin_lhs(rng, config.candidates, len(config.names))
+  pts = design_lib.points(config.design, rng, config.candidates, len(config.names))
   if r == 0 or best_u is None:
     return pts
   return design_lib.in_box(pts, best_u, 0.5 * config.refine ** r)

@@ -1,10 +1,15 @@
-"""Space-filling designs on the unit cube (NumPy only): maximin Latin hypercubes.
+"""Space-filling designs on the unit cube: scipy.stats.qmc's Latin hypercube and Sobol, and
+the former hand-written maximin Latin hypercube (kept so that calibrations made with it
+reproduce: a config says ``design = "maximin"``).
 
 A Latin hypercube of n points in d dimensions puts exactly one point in each of the n
 equal strata of every axis (McKay, Beckman and Conover, Technometrics 1979); among
 ``tries`` random ones, ``maximin_lhs`` keeps the one whose closest pair of points is
 farthest apart (Johnson, Moore and Ylvisaker 1990), a cheap guard against clumped designs.
-scipy.stats.qmc offers the same (and scrambled Sobol), but scipy is not a dependency here.
+``points`` picks one: ``"lhs"`` is ``scipy.stats.qmc.LatinHypercube`` with
+``optimization="random-cd"`` (a Latin hypercube whose centred L2 discrepancy is lowered by
+random coordinate swaps; Fang et al. 2006), ``"sobol"`` a scrambled Sobol sequence (Owen
+scrambling), ``"maximin"`` the hand-written one below.
 """
 
 from __future__ import annotations
@@ -43,3 +48,26 @@ def in_box(points: np.ndarray, centre: np.ndarray, half: float) -> np.ndarray:
   lo = np.clip(centre - half, 0.0, 1.0)
   hi = np.clip(centre + half, 0.0, 1.0)
   return lo + points * (hi - lo)
+
+
+DESIGNS = ("lhs", "sobol", "maximin")
+
+
+def points(design: str, rng: np.random.Generator, n: int, d: int) -> np.ndarray:
+  """``n`` points (n, d) in [0, 1) of ``design`` (``DESIGNS``), drawn from ``rng``."""
+  from scipy.stats import qmc  # noqa: PLC0415
+  if design == "maximin":
+    return maximin_lhs(rng, n, d)
+  def make(cls, **kw):  # scipy >= 1.15 names the generator rng, older ones seed
+    try:
+      return cls(d, rng=rng, **kw)
+    except TypeError:
+      return cls(d, seed=rng, **kw)
+  if design == "lhs":
+    return make(qmc.LatinHypercube, optimization="random-cd").random(n)
+  if design == "sobol":
+    import warnings  # noqa: PLC0415
+    with warnings.catch_warnings():  # n not a power of 2 loses the balance property; say so
+      warnings.simplefilter("ignore", UserWarning)  # in the docs, not on every run
+      return make(qmc.Sobol, scramble=True).random(n)
+  raise ValueError(f"design: unknown {design!r} (one of {', '.join(DESIGNS)})")
