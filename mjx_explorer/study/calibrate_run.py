@@ -35,6 +35,16 @@ def read_history(path: Path) -> dict[str, np.ndarray] | None:
   return results_lib.read_table(path)
 
 
+def drop_torn_line(path: Path) -> None:
+  """A kill or a full disk mid-append leaves a last line without its newline (a row cut
+  short, or a number cut to fewer digits): dropped, so its candidates run again."""
+  if not path.exists():
+    return
+  text = path.read_text(encoding="utf-8")
+  if text and not text.endswith("\n"):
+    results_lib.write_atomic(path, text[:text.rfind("\n") + 1])
+
+
 def _prepare(config: cal.CalibrateConfig, out: Path) -> None:
   """The manifest: written on the first run; a resume with another config is refused."""
   config_lib.out_folder(out, f"{config.source}: out")
@@ -75,6 +85,7 @@ def run(config: cal.CalibrateConfig, out: str | Path | None = None, quiet: bool 
   _prepare(config, out)
   path = out / "history.csv"
   columns = cal.history_columns(config)
+  drop_torn_line(path)
   hist = read_history(path)
   if hist is not None and tuple(hist) != columns:
     raise UserError(f"{path}: columns differ from this config's history")

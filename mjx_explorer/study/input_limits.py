@@ -51,6 +51,9 @@ def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
       lo, hi = config_lib.check_range(v, source, f, positive=True)
       if isinstance(default[0], int) and not (float(lo).is_integer() and float(hi).is_integer()):
         raise error(source, f, f"must be a range of integers, got {v!r}")
+      if k == "line_length" and hi < catalog.FIRST_LINE:
+        raise error(source, f, f"the upper end must be >= {catalog.FIRST_LINE:g} m (a generated "
+                    f"maze's first line, where the peg starts, is at least that long), got {hi:g}")
       out[k] = (int(lo), int(hi)) if isinstance(default[0], int) else (lo, hi)
       continue
     if k == "max_walls":

@@ -4,7 +4,7 @@
 ``Params`` field and every metric of ``rollout.metrics`` (outcome as text; vector metrics
 split as ``x_final_x``, ``x_final_y``). Floats are the shortest text that round-trips their
 dtype (float32 or 64), so equal text means bitwise-equal numbers. Each finished chunk is
-appended at once (flushed and fsynced), so a killed sweep loses at most the chunk in flight;
+appended at once (flushed and fsynced, through the file layer ``files``), so a killed sweep loses at most the chunk in flight;
 ``prepare_folder`` checks the manifest ``sweep.json`` and drops partial chunks on resume.
 """
 
@@ -15,7 +15,6 @@ import dataclasses
 import functools
 import io
 import json
-import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -24,6 +23,7 @@ import numpy as np
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import UserError
 from mjx_explorer.loop import metrics as metrics_lib
+from mjx_explorer.study import files
 from mjx_explorer.study import integrity
 from mjx_explorer.study.configs import SweepConfig
 from mjx_explorer.world import fields as fields_lib
@@ -115,7 +115,7 @@ def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) 
   """A whole CSV file (header, then the rows' cells through ``fmt`` unless text)."""
   text = csv_line(header) + "".join(
       csv_line([c if isinstance(c, str) else fmt(c) for c in r]) for r in rows)
-  path.write_text(text, encoding="utf-8")
+  files.write_atomic(path, text)
 
 
 def read_table(path: Path) -> dict[str, np.ndarray]:
@@ -199,20 +199,8 @@ def complete_chunks(config: SweepConfig, results: Results) -> set[int]:
   return {i // config.chunk for i in results.lines}
 
 
-def write_atomic(path: Path, text: str) -> None:
-  tmp = path.with_name(path.name + ".tmp")
-  with open(tmp, "w", encoding="utf-8") as f:
-    f.write(text)
-    f.flush()
-    os.fsync(f.fileno())
-  os.replace(tmp, path)
-
-
-def append(path: Path, text: str) -> None:
-  with open(path, "a", encoding="utf-8") as f:
-    f.write(text)
-    f.flush()
-    os.fsync(f.fileno())
+write_atomic = files.write_atomic
+append = files.append
 
 
 def devices() -> dict:

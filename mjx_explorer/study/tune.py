@@ -379,8 +379,8 @@ def write(config: TuneConfig, result: TuneResult, out: Path) -> list[Path]:
   results_lib.write_csv(out / "history.csv", cols, [[row[c] for c in cols]
                                                     for row in result.history])
   tuned = {k: float(np.float32(v)) for k, v in result.tuned.items()}
-  (out / "tuned.json").write_text(json.dumps(tuned, indent=1) + "\n", encoding="utf-8")
-  (out / "report.md").write_text(report(config, result), encoding="utf-8")
+  results_lib.write_atomic(out / "tuned.json", json.dumps(tuned, indent=1) + "\n")
+  results_lib.write_atomic(out / "report.md", report(config, result))
   return [out / "history.csv", out / "tuned.json", out / "report.md"]
 
 
@@ -427,5 +427,10 @@ def main(args: argparse.Namespace) -> int:
       scenes_lib.tune_data(config_lib.read_toml(args.config), scene), args.config))
   config_lib.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
   tuner = Tuner(config)  # builds every maze and world: input errors surface before compute
-  run(config, args.out, quiet=args.quiet, tuner=tuner)
+  try:
+    run(config, args.out, quiet=args.quiet, tuner=tuner)
+  except KeyboardInterrupt:  # the files are written at the end: nothing to resume from
+    print("\nmjx-explorer: interrupted; a tuning run does not resume: run the same command to "
+          "start it again", file=sys.stderr)
+    return 130
   return 0

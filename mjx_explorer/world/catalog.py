@@ -74,6 +74,11 @@ def family(maze: maze_lib.Maze, channel_width: float | None = None,
   return dataclasses.replace(maze, channel_width=width, segments=segs)
 
 
+FIRST_LINE = 0.08
+"""m: the shortest first line of a generated maze (the peg starts on it, clear of a turn);
+``line_length``'s upper end must reach it."""
+
+
 def _sample(rng: np.random.Generator, name: str, n_segments: tuple[int, int], channel_width: float,
             wall_thickness: float, wall_height: float, corner_prob: float,
             line_length: tuple[float, float], arc_radius: tuple[float, float],
@@ -82,7 +87,8 @@ def _sample(rng: np.random.Generator, name: str, n_segments: tuple[int, int], ch
   n = int(rng.integers(n_segments[0], n_segments[1] + 1))
   phi, r = math.radians(rng.uniform(-70.0, 70.0)), rng.uniform(0.42, 0.66)
   heading = math.degrees(phi) + rng.choice([-90.0, 90.0]) + rng.uniform(-20.0, 20.0)
-  segs = [maze_lib.Segment("line", length=float(rng.uniform(max(0.08, line_length[0]), line_length[1])))]
+  segs = [maze_lib.Segment("line", length=float(rng.uniform(max(FIRST_LINE, line_length[0]),
+                                                            line_length[1])))]
   for i in range(1, n):
     sign = float(rng.choice([-1.0, 1.0]))
     if segs[-1].kind != "corner" and i < n - 1 and rng.random() < corner_prob:

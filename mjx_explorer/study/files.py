@@ -1,0 +1,54 @@
+"""The file layer of the studies: every file a sweep, a tuning or a calibration writes.
+
+Two ways to write, both through the one primitive ``_put`` (open, write, flush, fsync):
+``write_atomic`` (a whole file: a sibling ``.tmp`` then ``os.replace``, so a reader sees the
+old file or the new one, never half of one) and ``append`` (a chunk of rows added to a CSV;
+a kill may leave its last line torn, which ``results.read_results`` drops on resume). A
+storage fault (``ENOSPC``, ``EIO``, a read-only folder) is one ``UserError`` line naming
+the file, not a traceback; what was on disk before stays, so the same command resumes
+(issue 26 item 3; tests/test_faults.py replaces ``_put`` with a test double).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from mjx_explorer.config import UserError
+
+
+def _put(path: Path, text: str, mode: str) -> None:
+  """``text`` into ``path`` opened with ``mode`` ("w" or "a"), flushed and fsynced."""
+  with open(path, mode, encoding="utf-8") as f:
+    f.write(text)
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def _fault(path: Path, err: OSError) -> UserError:
+  return UserError(f"{path}: cannot write ({err.strerror or err}); what was written before "
+                   "is kept: fix the storage and run the same command to resume")
+
+
+def write_atomic(path: str | Path, text: str) -> None:
+  """The whole file ``path`` is ``text`` (or, after a fault, what it was before)."""
+  path = Path(path)
+  tmp = path.with_name(path.name + ".tmp")
+  try:
+    _put(tmp, text, "w")
+    os.replace(tmp, path)
+  except OSError as err:
+    try:
+      tmp.unlink(missing_ok=True)
+    except OSError:
+      pass
+    raise _fault(path, err) from None
+
+
+def append(path: str | Path, text: str) -> None:
+  """``text`` added at the end of ``path`` (created if absent)."""
+  path = Path(path)
+  try:
+    _put(path, text, "a")
+  except OSError as err:
+    raise _fault(path, err) from None
