@@ -9,9 +9,10 @@ ends in one line (exit 2 naming the file, or the interrupted line and exit 130),
 same command run again without the fault leaves the bytes of an uninterrupted run (timing
 cells aside: ``wall_s`` columns, the report's wall time).
 
-Tiny studies on the floating peg, 1 s episodes, one compiled program per study shared by
-every run of the module (``runner_for`` and ``tune.exact_program`` are cached), kept on one
-xdist worker.
+Tiny studies on the floating peg, 0.5 s episodes: the sweep and the calibration share one
+compiled program (``runner_for`` is cached, their batches are 3 lanes wide) for every run of
+the module, kept on one xdist worker; the tuning's rollouts are stubbed (its files are
+written at the end, from numbers), and one slow test kills a real ES tuning.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import re
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mjx_explorer import cli
@@ -35,7 +37,7 @@ SWEEP = """name = "faults"
 instances = 6
 chunk = 3
 robot = "peg"
-duration = 1.0
+duration = 0.5
 out = "{root}/out"
 [world]
 mazes = ["l_corner"]
@@ -43,10 +45,10 @@ lateral = [-0.004, 0.004]
 """
 CALIBRATE = """name = "faults"
 robot = "peg"
-duration = 1.0
+duration = 0.5
 maze = "l_corner"
 starts = 1
-candidates = 2
+candidates = 1
 batch = 1
 lateral = [-0.004, 0.004]
 heading = [-3.0, 3.0]
@@ -57,7 +59,7 @@ friction = [0.3, 0.5]
 """
 TUNE = """name = "faults"
 robot = "peg"
-duration = 1.0
+duration = 0.5
 iterations = 1
 estimator = "es"
 out = "{root}/out"
@@ -99,12 +101,30 @@ class Double:
     raise OSError(code, os.strerror(code))
 
 
-def _main(command: str, root: Path, monkeypatch, double: Double | None = None
-          ) -> tuple[int, str]:
+def _fake_estimate(self, u, iteration):
+  """A tuning step without its rollouts: deterministic in u (the writes are the point)."""
+  from mjx_explorer.study import tune
+  return tune.Estimate(float(np.sum(u)), 1.0, np.full(len(u), 0.1), 1, 0)
+
+
+def _fake_evaluate(self, sets):
+  return [{k: np.full(len(s), v) for k, v in (("objective", 2.0), ("success", 1.0),
+                                                ("f_avg", 5.0), ("ct", 9.0), ("ed", 0.4))}
+          for s, _ in sets]
+
+
+def _main(command: str, root: Path, monkeypatch, double: Double | None = None,
+          real_tune: bool = False) -> tuple[int, str]:
+  """``mjx-explorer <command> <root>/c.toml --quiet``; tune's rollouts stubbed unless
+  ``real_tune`` (``test_a_real_tuning_killed_at_its_tuned_values_reruns_to_its_bytes``)."""
+  from mjx_explorer.study import tune
   err = io.StringIO()
   with monkeypatch.context() as mp:
     if double is not None:
       mp.setattr(files, "_put", double)
+    if command == "tune" and not real_tune:
+      mp.setattr(tune.Tuner, "estimate", _fake_estimate)
+      mp.setattr(tune.Tuner, "evaluate", _fake_evaluate)
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
       code = cli.main([command, str(root / "c.toml"), "--quiet"])
   return code, err.getvalue()
@@ -160,8 +180,8 @@ def clean(tmp_path_factory):
 
 WRITES = {"sweep": ("sweep.json.tmp", "results.csv", "results.csv", "summary.json.tmp",
                     "summary.md.tmp"),
-          "calibrate": ("calibrate.json.tmp", "history.csv", "history.csv", "history.csv",
-                        "scene.toml.tmp", "fitted.toml.tmp", "report.md.tmp"),
+          "calibrate": ("calibrate.json.tmp", "history.csv", "history.csv", "scene.toml.tmp",
+                        "fitted.toml.tmp", "report.md.tmp"),
           "tune": ("history.csv.tmp", "tuned.json.tmp", "report.md.tmp")}
 """The writes the faults are injected at (an atomic write's is its .tmp): manifest, rows,
 summary; manifest, history rows, scene preset (and scene_out), report; history, tuned values,
@@ -177,22 +197,21 @@ def test_every_file_goes_through_the_file_layer(clean, command):
 
 CASES = [(command, at, fault) for command, names in WRITES.items()
          for at in range(1, len(names) + 1) for fault in ("enospc", "kill")]
-CASES += [("sweep", 2, "eio"), ("calibrate", 3, "eio"), ("tune", 2, "eio"),
+CASES += [("sweep", 2, "eio"), ("calibrate", 2, "eio"), ("tune", 2, "eio"),
           ("sweep", 3, "interrupt"), ("calibrate", 2, "interrupt"), ("tune", 1, "interrupt")]
 
 
-@pytest.mark.parametrize("command, at, fault", CASES)
-def test_a_fault_is_one_line_and_the_rerun_gives_the_clean_bytes(clean, tmp_path, monkeypatch,
-                                                                  command, at, fault):
-  root = _setup(tmp_path, command)
+def _fault_then_rerun(root: Path, command: str, at: int, fault: str, monkeypatch,
+                      real_tune: bool = False) -> dict[str, bytes]:
+  """The faulted run (checked: one line), then the same command again: its folder."""
   double = Double(files._put, at, fault, root)
   if fault == "kill":
     with pytest.raises(Killed):
-      _main(command, root, monkeypatch, double)
+      _main(command, root, monkeypatch, double, real_tune)
     shutil.rmtree(root)
     root.with_name("killed").rename(root)  # the disk as the kill left it
   else:
-    code, err = _main(command, root, monkeypatch, double)
+    code, err = _main(command, root, monkeypatch, double, real_tune)
     lines = [line for line in err.splitlines() if line]
     assert len(lines) == 1 and "Traceback" not in err, err
     name = double.calls[-1].removesuffix(".tmp")
@@ -203,6 +222,24 @@ def test_a_fault_is_one_line_and_the_rerun_gives_the_clean_bytes(clean, tmp_path
       why = "No space left on device" if fault == "enospc" else "Input/output error"
       assert lines[0].startswith(f"mjx-explorer: error: {root}/") and (
           f"{name}: cannot write ({why})" in lines[0]) and "resume" in lines[0], err
-  code, err = _main(command, root, monkeypatch)  # the same command, the storage fixed
+  code, err = _main(command, root, monkeypatch, real_tune=real_tune)  # the storage fixed
   assert code == 0, err
-  assert _folder(root) == clean[command][0]
+  return _folder(root)
+
+
+@pytest.mark.parametrize("command, at, fault", CASES)
+def test_a_fault_is_one_line_and_the_rerun_gives_the_clean_bytes(clean, tmp_path, monkeypatch,
+                                                                  command, at, fault):
+  root = _setup(tmp_path, command)
+  assert _fault_then_rerun(root, command, at, fault, monkeypatch) == clean[command][0]
+
+
+@pytest.mark.slow  # ~1 min: an ES compile; the writes are covered by the stubbed tune cases above
+def test_a_real_tuning_killed_at_its_tuned_values_reruns_to_its_bytes(tmp_path, monkeypatch):
+  first = _setup(tmp_path / "a", "tune")
+  with pytest.MonkeyPatch.context() as mp:
+    code, err = _main("tune", first, mp, real_tune=True)
+  assert code == 0, err
+  root = _setup(tmp_path / "b", "tune")
+  assert _fault_then_rerun(root, "tune", 2, "kill", monkeypatch, real_tune=True) == \
+      _folder(first)
