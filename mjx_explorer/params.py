@@ -16,14 +16,14 @@ from typing import Any, Mapping, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_explorer import struct
+from mjx_explorer import pytree
 
 
 class ParamsError(ValueError):
   """A parameter value that the method cannot run with."""
 
 
-@struct.dataclass
+@pytree.dataclass
 class Params:
   """Gains, thresholds, speeds and sensing of one explorer (all float scalars).
 

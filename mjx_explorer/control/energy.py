@@ -51,10 +51,10 @@ import jax
 import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
-from mjx_explorer import struct
+from mjx_explorer import pytree
 
 
-@struct.dataclass
+@pytree.dataclass
 class EnergyState:
   """Per-instance energy memory of the self-tuning unit.
 
@@ -74,7 +74,7 @@ class EnergyState:
   tank: jax.Array
 
 
-@struct.dataclass
+@pytree.dataclass
 class Ledger:
   """One step's energy terms (J) and what the tank did.
 

@@ -15,11 +15,11 @@ import jax
 import jax.numpy as jnp
 from mujoco import mjx
 
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.world import robot as robot_lib
 
 
-@struct.dataclass
+@pytree.dataclass
 class TcpState:
   """Tool centre point (peg centre) state, world frame.
 

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjx_explorer import params as params_lib
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.control.impedance import safe_norm
 from mjx_explorer.planning import logic as logic_lib
 from mjx_explorer.planning import modes as modes_lib
@@ -48,7 +48,7 @@ def past_exit(world: Any, x: jax.Array, logic: Any = logic_lib.HARD) -> Any:
                     logic.lt(jnp.abs(across), 4.0 * world.exit_halfwidth, X_SCALE))
 
 
-@struct.dataclass
+@pytree.dataclass
 class Accumulator:
   """Running sums of one instance (all jax scalars or small arrays)."""
 
@@ -66,7 +66,7 @@ class Accumulator:
   energy: "EnergyAcc | None" = None  # the passivity observer (``update_energy``)
 
 
-@struct.dataclass
+@pytree.dataclass
 class EnergyAcc:
   """Running energy sums of one instance, J (``control.energy``; beyond the paper).
 
@@ -195,7 +195,7 @@ def objective_metrics(acc: Accumulator, dt: float, duration: float) -> dict[str,
           "ed": acc.path, "success": success.astype(jnp.float32)}
 
 
-@struct.dataclass
+@pytree.dataclass
 class SoftMetrics:
   """Running soft metrics of one instance (see the module docstring).
 

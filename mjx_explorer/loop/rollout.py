@@ -23,7 +23,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_explorer import params as params_lib
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.control import controller
 from mjx_explorer.control import energy as energy_lib
 from mjx_explorer.control import impedance
@@ -84,7 +84,7 @@ class RolloutConfig:
     return int(round(self.duration / self.dt))
 
 
-@struct.dataclass
+@pytree.dataclass
 class State:
   """Per-instance rollout state."""
 
@@ -99,7 +99,7 @@ class State:
   energy: energy_lib.EnergyState | None = None  # last K and the energy tank (control.energy)
 
 
-@struct.dataclass
+@pytree.dataclass
 class TraceRow:
   """One recorded control step (per instance)."""
 
@@ -207,7 +207,7 @@ def params_axes(params: params_lib.Params) -> Any:
   return 0 if jnp.ndim(params.k_max) > 0 else None
 
 
-@struct.dataclass
+@pytree.dataclass
 class Result:
   """Final batched state and the optional trace (time-major: (T, B, ...))."""
 

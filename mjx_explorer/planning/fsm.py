@@ -53,7 +53,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.linalg import safe_norm, safe_normalise
 from mjx_explorer.planning import logic as logic_lib
 from mjx_explorer.planning import modes
@@ -159,7 +159,7 @@ def is_stuck(state: PlannerState, x: jax.Array, params: params_lib.Params) -> An
   return stuck(state, x, params, state.in_mode)
 
 
-@struct.dataclass
+@pytree.dataclass
 class Moves:
   """The masses that moved in one ``transition`` (bools under ``Hard``, weights under ``Soft``).
 

@@ -16,14 +16,14 @@ import jax
 import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.linalg import safe_normalise
 from mjx_explorer.planning.logic import steps
 from mjx_explorer.planning.modes import BOUNCE, ERROR, EXPLORE, N_MODES  # noqa: F401
 from mjx_explorer.planning.modes import NAMES as MODE_NAMES  # noqa: F401  (planning.modes)
 
 
-@struct.dataclass
+@pytree.dataclass
 class SoftFields:
   """The soft logic's own memory.
 
@@ -39,10 +39,10 @@ class SoftFields:
   weights: jax.Array
   in_bounce: jax.Array | None
   temperature: jax.Array
-  reading: int = struct.static_field(default=0)
+  reading: int = pytree.static_field(default=0)
 
 
-@struct.dataclass
+@pytree.dataclass
 class RobustFields:
   """The robust planner's own memory (``planning.robust``).
 
@@ -61,7 +61,7 @@ class RobustFields:
   f_ref: jax.Array
 
 
-@struct.dataclass
+@pytree.dataclass
 class PlannerState:
   """Per-instance planner memory.
 

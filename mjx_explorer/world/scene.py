@@ -35,7 +35,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_explorer.world import maze as maze_lib  # noqa: F401 (Geometry)
-from mjx_explorer import struct
+from mjx_explorer import pytree
 from mjx_explorer.world import contact
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import robot as robot_lib
@@ -201,7 +201,7 @@ def ids(config: SceneConfig) -> Ids:
       floor_geom=g("floor") if config.floor else -1)
 
 
-@struct.dataclass
+@pytree.dataclass
 class World:
   """Per-instance world: the batched model fields and what the task needs to know.
 

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjx_explorer import struct
+from mjx_explorer import pytree
 
 PARK_Z = -5.0
 """Height of an empty slot, m (the scene's parked slots)."""
@@ -85,7 +85,7 @@ def wall_fields(n: int, wall_geom: str, geometry) -> dict[str, np.ndarray]:
   return {"pos": pos, "quat": quat, "size": size, "rbound": rbound, "aabb": aabb}
 
 
-@struct.dataclass
+@pytree.dataclass
 class Walls:
   """A whole maze's walls, padded to a fixed count W (leaves may carry a batch axis).
 
@@ -163,7 +163,7 @@ SLOT_FIELDS = ("geom_pos", "geom_quat", "geom_size", "geom_rbound", "geom_aabb")
 """The model fields a refresh rewrites (their wall-slot rows)."""
 
 
-@struct.dataclass
+@pytree.dataclass
 class Slots:
   """The window's part of the rollout state (one instance): the ``SLOT_FIELDS`` of every
   geom as the last refresh left them, and ``overflow``, the number of refreshes so far at
