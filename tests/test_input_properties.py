@@ -391,7 +391,7 @@ def tune_configs(draw) -> dict:
   if not train or draw(st.booleans()):
     train["n_generated"] = draw(st.integers(1, 2))
     if draw(st.booleans()):
-      train["generator"] = {"n_segments": [2, 3], "line_length": [0.03, 0.08]}
+      train["generator"] = {"n_segments": [2, 3], "line_length": draw(_range(0.03, 0.12))}
   if draw(st.booleans()):
     train["lateral"] = draw(_sym(0.004))
     train["heading"] = draw(_sym(5.0))
@@ -567,3 +567,10 @@ def test_run_flags(case):
   named = check({}, argv)
   if bad is not None and named != "accepted":
     assert named in (bad, "argument " + bad) or named.startswith(bad), (argv, named)
+
+
+def test_a_generator_line_length_below_the_first_line_is_named():
+  """Found by test_faults' first config: numpy's "high - low < 0", blamed on the generator."""
+  data = {**_TUNE, "train": {"n_generated": 1, "generator": {"line_length": [0.03, 0.05]}}}
+  assert check({"t.toml": data}, ["tune", "{dir}/t.toml", "--quiet"]) == \
+      "train.generator.line_length"
