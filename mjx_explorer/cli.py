@@ -277,8 +277,9 @@ def cmd_run(args: argparse.Namespace) -> int:
       rows.append((p, per[0], float(param_sets[j].f_abort)))
     result["profiles"][p] = entry
   print(table_lib.run_table(rows))
-  (out / "metrics.json").write_text(json.dumps(table_lib.strict(result), indent=1,
-                                               allow_nan=False) + "\n")
+  from mjx_explorer.study import files  # a full disk is one line naming the file
+  files.write_atomic(out / "metrics.json", json.dumps(table_lib.strict(result), indent=1,
+                                                      allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:
     why = ("--no-plot" if args.no_plot else f"{len(instances)} instances, more than the "
@@ -335,8 +336,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
             "instance": dataclasses.asdict(inst),
             "params": vals, "sweep_row": before, "metrics": cells, "identical": not diff,
             "differences": diff}
-  (out / "metrics.json").write_text(json.dumps(table_lib.strict(result), indent=1,
-                                               allow_nan=False) + "\n")
+  from mjx_explorer.study import files  # a full disk is one line naming the file
+  files.write_atomic(out / "metrics.json", json.dumps(table_lib.strict(result), indent=1,
+                                                      allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:
     print("no plot: --no-plot", file=sys.stderr)
