@@ -19,72 +19,14 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
 
 import mjx_explorer  # noqa: F401
-from mjx_explorer import params as params_lib
-from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import stats
+from mjx_explorer.study import effects
 from mjx_explorer.study import sweep
 
-PROFILES = tuple(params_lib.PROFILES)
-
-
-def factors(config) -> dict[str, tuple[float, float]]:
-  """The randomised factors of a sweep config: [random] and the [world] ranges."""
-  out = dict(config.random)
-  for k in configs_lib.WORLD_KEYS:
-    r = getattr(config, k)
-    if r is not None and r[0] < r[1]:
-      out[k] = r
-  return out
-
-
-def profile_mask(rows, profile: str) -> np.ndarray:
-  p = params_lib.PROFILES[profile]
-  return (rows["k_max"] == p["k_max"]) & (rows["k_min"] == p["k_min"])
-
-
-def cell(rows, mask) -> dict:
-  ok = rows["outcome"][mask] == "success"
-  k, n = int(ok.sum()), int(mask.sum())
-  lo, hi = stats.wilson(k, n)
-  mean = lambda m, sel: float(np.nanmean(rows[m][mask][sel])) if sel.any() else float("nan")
-  every = np.ones(n, bool)
-  return {"k": k, "n": n, "lo": lo, "hi": hi, "aborts": int((rows["outcome"][mask] == "error").sum()),
-          "f_avg": mean("f_avg", every), "dx_max": mean("dx_max", every),
-          "ct": mean("ct", ok), "ed": mean("ed", ok)}
-
-
-def table(rows, facs: dict[str, tuple[float, float]]) -> list[tuple[str, float, list]]:
-  out = []
-  for name, (lo, hi) in facs.items():
-    mid = 0.5 * (lo + hi)
-    halves = []
-    for label, sel in ((f"{lo:g}-{mid:.3g}", rows[name] < mid), (f"{mid:.3g}-{hi:g}", rows[name] >= mid)):
-      halves.append((label, {p: cell(rows, sel & profile_mask(rows, p)) for p in PROFILES}))
-    rate = lambda c: c["k"] / c["n"] if c["n"] else float("nan")
-    spread = max(abs(rate(halves[1][1][p]) - rate(halves[0][1][p])) for p in PROFILES)
-    out.append((name, spread, halves))
-  return sorted(out, key=lambda t: -t[1])
-
-
-def markdown(rows, entries) -> str:
-  f = lambda v, d: "-" if not np.isfinite(v) else f"{v:.{d}f}"
-  lines = ["| factor | half | profile | success [95 % CI] | aborts | F_avg (N) | dx_max (m) | "
-           "CT (s) | ED (m) | spread |", "|---|---|---|---|---|---|---|---|---|---|"]
-  for name, spread, halves in entries:
-    for label, cells in halves:
-      for p in PROFILES:
-        c = cells[p]
-        lines.append(f"| {name} | {label} | {p} | {c['k']}/{c['n']} [{c['lo']:.2f}, {c['hi']:.2f}] "
-                     f"| {c['aborts']} | {f(c['f_avg'], 1)} | {f(c['dx_max'], 3)} | {f(c['ct'], 1)} "
-                     f"| {f(c['ed'], 2)} | {spread:.2f} |")
-  total = {p: cell(rows, profile_mask(rows, p)) for p in PROFILES}
-  lines += ["", "All instances: " + "; ".join(
-      f"{p} {c['k']}/{c['n']} [{c['lo']:.2f}, {c['hi']:.2f}]" for p, c in total.items())]
-  return "\n".join(lines) + "\n"
+factors, profile_mask, cell, table, markdown = (
+    effects.factors, effects.profile_mask, effects.cell, effects.table, effects.markdown)
 
 
 def main(argv=None) -> int:

@@ -149,6 +149,8 @@ def render(meta: Mapping[str, str], root: str | Path = ".") -> str:
   name, kind = "candidates" or "effects", data, config, and the provenance fields)."""
   import tomllib  # noqa: PLC0415
   root = Path(root)
+  if meta["kind"] == "sweep-effects":
+    return section(meta["name"], provenance_line(meta), sweep_effects(root, meta))
   config = tomllib.loads((root / meta["config"]).read_text(encoding="utf-8"))
   names = tuple(config["factors"])
   bounds = {n: tuple(map(float, v)) for n, v in config["factors"].items()}
@@ -160,6 +162,24 @@ def render(meta: Mapping[str, str], root: str | Path = ".") -> str:
   else:
     raise ValueError(f"{meta['name']}: kind: unknown {meta['kind']!r}")
   return section(meta["name"], provenance_line(meta), body)
+
+
+def sweep_effects(root: Path, meta: Mapping[str, str]) -> str:
+  """The main-effect table (``study.effects``) of a randomised sweep's results (.csv or
+  .csv.gz) under the sweep config that drew them."""
+  import gzip  # noqa: PLC0415
+  import tempfile  # noqa: PLC0415
+  from mjx_explorer.study import effects  # noqa: PLC0415
+  from mjx_explorer.study import results as results_lib  # noqa: PLC0415
+  from mjx_explorer.study import sweep as sweep_lib  # noqa: PLC0415
+  config = sweep_lib.load_config(root / meta["config"])
+  data = root / meta["data"]
+  raw = gzip.decompress(data.read_bytes()) if data.suffix == ".gz" else data.read_bytes()
+  with tempfile.TemporaryDirectory() as tmp:
+    path = Path(tmp) / "results.csv"
+    path.write_bytes(raw)
+    rows = results_lib.read_table(path)
+  return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
 
 
 def metas(root: str | Path = ".") -> list[dict[str, str]]:
