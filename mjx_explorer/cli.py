@@ -219,9 +219,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     except UserError as err:  # name where the offending value came from
       name = str(err).split(":", 1)[0]
       given = {pair.split("=", 1)[0].strip() for pair in args.set or ()}
-      where = ("--set " if name in given else "--noise: " if name == "noise_std" and
-               args.noise is not None else f"{args.params}: " if args.params else
-               f"--profile {p}: ")
+      # an ordering names two fields (k_min: 300 > k_max 1.5): blame the one --set gave
+      other = next((k for k in given if k in str(err).replace(":", " ").split()), None)
+      where = ("--set " if name in given else f"--set {other}: " if other else
+               "--noise: " if name == "noise_std" and args.noise is not None else
+               f"{args.params}: " if args.params else f"--profile {p}: ")
       raise UserError(f"{where}{err}") from None
 
   rng = np.random.default_rng(args.seed)

@@ -249,7 +249,7 @@ def param_name(name: str, source: str, field: str, allow_profile: bool = True) -
 
 
 def profile_name(v: Any, source: str, field: str) -> str:
-  if v not in params_lib.PROFILES:
+  if not isinstance(v, str) or v not in params_lib.PROFILES:  # a list is no dict key
     raise error(source, field, f"unknown profile {v!r} (choose from "
                 f"{', '.join(params_lib.PROFILES)})")
   return v

@@ -46,8 +46,9 @@ settings.register_profile("long", max_examples=600, deadline=None,
                                                  HealthCheck.data_too_large])
 PROFILE = settings.get_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
-ALARM_S = 20.0
-"""Seconds one input may take before the compute (parse, validate, plan)."""
+ALARM_S = 60.0
+"""Seconds one input may take before the compute (parse, validate, plan: well under a second
+each; 60 s leaves room for a loaded machine, 20 s gave false alarms at load 9 on 2 cores)."""
 
 # ------------------------------------------------------------------------------ TOML text
 
@@ -167,15 +168,17 @@ def mutated(draw, valid: st.SearchStrategy) -> tuple[dict, str | None, str]:
     parent[where[-1]] = draw(st.sampled_from(BAD_NUMBERS))
   elif kind == "empty":
     parent[where[-1]] = ""
+    if isinstance(old, str):
+      kind = "value"  # an empty string for a string: it may be valid (a description)
   else:
     parent[where[-1]] = new = draw(st.sampled_from(WRONG_TYPES))
-    if _is_num(old) and _is_num(new):
-      kind = "number"  # another number, not another type
+    if _kind(old) == _kind(new):
+      kind = "value"  # another value of the same type: it may be valid
   return data, dotted(where), kind
 
 
-def _is_num(v: Any) -> bool:
-  return isinstance(v, (int, float)) and not isinstance(v, bool)
+def _kind(v: Any) -> str:
+  return "number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__
 
 
 # ------------------------------------------------------------------------------ the property
@@ -463,6 +466,7 @@ _MAZE = {"name": "m", "channel_width": 0.045, "wall_thickness": 0.01, "wall_heig
 @PROFILE
 @given(mutated(sweep_configs()), st.booleans())
 @example(({**_SWEEP, "chunk": 10**18}, "chunk", "number"), True)  # padded 10^18 lanes: MemoryError
+@example(({**_SWEEP, "grid": {"profile": [[]]}}, "grid.profile[0]", "type"), True)  # TypeError
 def test_sweep_configs(case, quiet):
   data, path, kind = case
   check({"s.toml": data}, ["sweep", "{dir}/s.toml"] + ["--quiet"] * quiet,
@@ -562,6 +566,9 @@ def run_flags(draw) -> tuple[list[str], str | None]:
 @PROFILE
 @given(run_flags())
 @example((["run", "--robot", "peg", "--out", "out", "--maze", "-1"], "--maze"))  # "-1: name: ..."
+# "--profile self-tuning: k_min: 300 > k_max 1.5": blamed the profile, not --set k_max
+@example((["run", "--robot", "peg", "--out", "out", "--profile", "self-tuning", "--set",
+           "k_max=1.5"], "--set"))
 def test_run_flags(case):
   argv, bad = case
   named = check({}, argv)
