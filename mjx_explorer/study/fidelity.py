@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 from pathlib import Path
 from typing import Mapping, Sequence
 
 from mjx_explorer.study import calibrate as calibrate_lib
+from mjx_explorer.study import doc_tables
 from mjx_explorer.study import stats
 
 PROFILES = calibrate_lib.PROFILES
@@ -111,24 +111,16 @@ def history_effects(history: Sequence[Mapping[str, str]], names: Sequence[str],
 
 
 def section(name: str, provenance: str, body: str) -> str:
-  return (f"<!-- fidelity:{name} -->\n{provenance}\n\n{body}\n<!-- /fidelity:{name} -->\n")
+  return doc_tables.section(name, provenance, body, prefix="fidelity")
 
 
 def write_section(doc: str | Path, name: str, text: str) -> None:
   """Replaces the ``name`` section of ``doc`` (or appends it) with ``text`` (``section``)."""
-  path = Path(doc)
-  old = path.read_text(encoding="utf-8")
-  pattern = re.compile(rf"<!-- fidelity:{re.escape(name)} -->.*?<!-- /fidelity:{re.escape(name)} -->\n?",
-                       re.S)
-  new = pattern.sub(lambda _: text, old) if pattern.search(old) else old.rstrip("\n") + "\n\n" + text
-  path.write_text(new, encoding="utf-8")
+  doc_tables.write_section(doc, name, text, prefix="fidelity")
 
 
 def read_section(doc: str | Path, name: str) -> str | None:
-  text = Path(doc).read_text(encoding="utf-8")
-  m = re.search(rf"<!-- fidelity:{re.escape(name)} -->.*?<!-- /fidelity:{re.escape(name)} -->\n?",
-                text, re.S)
-  return None if m is None else m.group(0)
+  return doc_tables.read_section(doc, name, prefix="fidelity")
 
 
 # ------------------------------------------------------------- the document's generated tables

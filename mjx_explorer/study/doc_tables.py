@@ -1,0 +1,203 @@
+"""Tables of the documents written from committed raw results (issue 26 item 5).
+
+One mechanism for every generated table of docs/: a section between
+``<!-- PREFIX:NAME -->`` and ``<!-- /PREFIX:NAME -->`` markers (``section``,
+``read_section``, ``write_section``; docs/FIDELITY.md's ``fidelity:`` sections use the same
+code through ``study.fidelity``), a provenance line (what data, which command, commit, date,
+machine, scale) and the table rendered from the data by the renderer of the meta file's
+``kind``.
+
+Each table has a meta file ``docs/tables/NAME.meta.json``: ``name``, ``doc`` (the document
+holding it), ``kind`` (a key of ``KINDS``), ``data`` (one path or a list, under docs/),
+``scale``, ``command``, ``commit``, ``date``, ``machine`` and the kind's own options.
+``scripts/doc_tables.py`` rewrites the sections, ``--check`` fails on any difference;
+tests/test_doc_tables.py re-renders each.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+import math
+import re
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+from mjx_explorer.study import stats
+
+PREFIX = "table"
+META_DIR = Path("docs/tables")
+
+
+# ---------------------------------------------------------------------------- the markers
+
+
+def _pattern(prefix: str, name: str) -> re.Pattern:
+  return re.compile(rf"<!-- {re.escape(prefix)}:{re.escape(name)} -->.*?"
+                    rf"<!-- /{re.escape(prefix)}:{re.escape(name)} -->\n?", re.S)
+
+
+def section(name: str, provenance: str, body: str, prefix: str = PREFIX) -> str:
+  """The marked section: the opening marker, the provenance line, the body, the closing one."""
+  return f"<!-- {prefix}:{name} -->\n{provenance}\n\n{body}\n<!-- /{prefix}:{name} -->\n"
+
+
+def read_section(doc: str | Path, name: str, prefix: str = PREFIX) -> str | None:
+  """The ``name`` section of ``doc`` as written (markers included), or None."""
+  m = _pattern(prefix, name).search(Path(doc).read_text(encoding="utf-8"))
+  return None if m is None else m.group(0)
+
+
+def write_section(doc: str | Path, name: str, text: str, prefix: str = PREFIX) -> None:
+  """Replaces the ``name`` section of ``doc`` (or appends it) with ``text`` (``section``)."""
+  path = Path(doc)
+  old = path.read_text(encoding="utf-8")
+  pattern = _pattern(prefix, name)
+  new = pattern.sub(lambda _: text, old) if pattern.search(old) else old.rstrip("\n") + "\n\n" + text
+  path.write_text(new, encoding="utf-8")
+
+
+# ------------------------------------------------------------------------------ raw data
+
+
+def read_bytes(path: Path) -> bytes:
+  raw = path.read_bytes()
+  return gzip.decompress(raw) if path.suffix == ".gz" else raw
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+  return list(csv.DictReader(io.StringIO(read_bytes(path).decode("utf-8"))))
+
+
+def read_json(path: Path):
+  return json.loads(read_bytes(path).decode("utf-8"))
+
+
+def _paths(root: Path, meta: Mapping) -> list[Path]:
+  data = meta["data"]
+  return [root / d for d in ([data] if isinstance(data, str) else data)]
+
+
+def _num(x) -> float:
+  try:
+    return float(x)
+  except (TypeError, ValueError):
+    return math.nan
+
+
+def _mean(vals: Sequence[float]) -> float:
+  v = [x for x in vals if math.isfinite(x)]
+  return sum(v) / len(v) if v else math.nan
+
+
+def _f(x: float, fmt: str) -> str:
+  return "-" if not math.isfinite(x) else format(x, fmt)
+
+
+# ----------------------------------------------------------------------------- renderers
+
+PROFILE_GAINS = {(1000.0, 1000.0): "high", (300.0, 300.0): "low", (1000.0, 300.0): "self-tuning"}
+"""A sweep row's profile from its (k_max, k_min) columns (``params.PROFILES``)."""
+PROFILE_ORDER = ("high", "low", "self-tuning")
+
+
+def sweep_maze_profile(root: Path, meta: Mapping) -> str:
+  """Per maze and profile of sweeps' results.csv(.gz): n, success with its Wilson 95 %
+  interval (in %), aborts, timeouts, and CT, ED, F_avg (estimated), F_peak, dx_max as means
+  over the successful runs."""
+  rows = [r for p in _paths(root, meta) for r in read_csv(p)]
+  mazes = list(dict.fromkeys(r["maze"] for r in rows))
+  head = ("maze", "profile", "n", "success [95 % CI]", "abort (60 N)", "timeout", "CT (s)",
+          "ED (m)", "F_avg (N)", "F_peak (N)", "dx_max (m)")
+  out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+  for maze in sorted(mazes):
+    for prof in PROFILE_ORDER:
+      sel = [r for r in rows if r["maze"] == maze
+             and PROFILE_GAINS.get((_num(r["k_max"]), _num(r["k_min"]))) == prof]
+      if not sel:
+        continue
+      ok = [r for r in sel if r["outcome"] == "success"]
+      n, k = len(sel), len(ok)
+      lo, hi = stats.wilson(k, n)
+      m = {c: _mean([_num(r[c]) for r in ok]) for c in ("ct", "ed", "f_avg", "f_peak", "dx_max")}
+      cells = [maze, prof, str(n), f"{k}/{n} = {100 * k / n:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]",
+               str(sum(r["outcome"] == "error" for r in sel)),
+               str(sum(r["outcome"] == "timeout" for r in sel)),
+               _f(m["ct"], ".1f"), _f(m["ed"], ".2f"), _f(m["f_avg"], ".2f"),
+               _f(m["f_peak"], ".1f"), _f(m["dx_max"], ".3f")]
+      out.append("| " + " | ".join(cells) + " |")
+  return "\n".join(out)
+
+
+def calibration_profiles(root: Path, meta: Mapping) -> str:
+  """Per chosen candidate of a calibration's history.csv and profile: successes of the
+  starts and the means over the successes of F_avg, dx_max, CT, ED (``study.calibrate``).
+  ``meta["rows"]``: [candidate, label of its first row, label of the others]."""
+  history = read_csv(_paths(root, meta)[0])
+  maze = meta.get("maze", "maze1")
+  head = ("scene", "maze", "profile", "success", "F_avg (N)", "dx_max (m)", "CT (s)", "ED (m)")
+  out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+  for cand, first, rest in meta["rows"]:
+    row = next(r for r in history if r["candidate"] == str(cand) and r["round"] == "0")
+    for i, p in enumerate(PROFILE_ORDER):
+      cells = [first if i == 0 else rest, maze, p,
+               f"{int(_num(row[f'{p}_k']))}/{int(_num(row[f'{p}_n']))}",
+               _f(_num(row[f"{p}_f_avg"]), ".1f"), _f(_num(row[f"{p}_dx_max"]), ".3f"),
+               _f(_num(row[f"{p}_ct"]), ".1f"), _f(_num(row[f"{p}_ed"]), ".2f")]
+      out.append("| " + " | ".join(cells) + " |")
+  return "\n".join(out)
+
+
+def census_compare(root: Path, meta: Mapping) -> str:
+  """The tables ``scripts/census.py compare`` prints (``study.census.compare_tables``) from
+  the run's JSON (``rows``)."""
+  from mjx_explorer.study import census  # noqa: PLC0415  (imports jax)
+  return census.compare_tables(read_json(_paths(root, meta)[0])["rows"])
+
+
+KINDS: dict[str, Callable[[Path, Mapping], str]] = {
+    "sweep-maze-profile": sweep_maze_profile,
+    "calibration-profiles": calibration_profiles,
+    "census-compare": census_compare,
+}
+
+
+# ------------------------------------------------------------------------------ sections
+
+
+def provenance_line(meta: Mapping) -> str:
+  data = meta["data"] if isinstance(meta["data"], str) else "`, `".join(meta["data"])
+  return (f"*Generated by `python scripts/doc_tables.py` from `{data}` "
+          f"({meta['scale']}; made by `{meta['command']}` at commit {meta['commit']}, "
+          f"{meta['date']}, {meta['machine']}).*")
+
+
+def render(meta: Mapping, root: str | Path = ".") -> str:
+  """The section of one table from its data (``meta``: module docstring)."""
+  kind = KINDS.get(meta["kind"])
+  if kind is None:
+    raise ValueError(f"{meta['name']}: kind: unknown {meta['kind']!r} (one of {', '.join(KINDS)})")
+  return section(meta["name"], provenance_line(meta), kind(Path(root), meta))
+
+
+def metas(root: str | Path = ".") -> list[dict]:
+  """Every generated table's meta (``docs/tables/*.meta.json``), sorted by name."""
+  return [json.loads(p.read_text(encoding="utf-8"))
+          for p in sorted((Path(root) / META_DIR).glob("*.meta.json"))]
+
+
+def stale(root: str | Path = ".") -> list[str]:
+  """Names of the tables whose section differs from what their data give (or is missing)."""
+  root = Path(root)
+  return [m["name"] for m in metas(root) if read_section(root / m["doc"], m["name"]) != render(m, root)]
+
+
+def write_all(root: str | Path = ".") -> list[str]:
+  root = Path(root)
+  done = []
+  for m in metas(root):
+    write_section(root / m["doc"], m["name"], render(m, root))
+    done.append(f"{m['doc']}: {m['name']}")
+  return done

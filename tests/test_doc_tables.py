@@ -1,0 +1,66 @@
+"""Issue 26 item 5: every generated table of docs/ (a ``docs/tables/*.meta.json``) equals
+what its committed raw data give, and the marker code shared with FIDELITY.md round-trips.
+No simulation: the renderers read committed CSV/JSON only."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mjx_explorer.study import doc_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+METAS = doc_tables.metas(ROOT)
+PROVENANCE = ("name", "doc", "kind", "data", "scale", "command", "commit", "date", "machine")
+
+
+def test_there_are_generated_tables():
+  assert {m["doc"] for m in METAS} >= {"docs/REPRODUCTION.md"}
+
+
+@pytest.mark.parametrize("meta", METAS, ids=[m["name"] for m in METAS])
+def test_generated_table_equals_its_data(meta):
+  missing = [k for k in PROVENANCE if not meta.get(k)]
+  assert not missing, f"{meta['name']}: meta lacks {missing}"
+  for p in doc_tables._paths(ROOT, meta):
+    assert p.is_file(), f"{meta['name']}: data {p} missing"
+  assert doc_tables.read_section(ROOT / meta["doc"], meta["name"]) == doc_tables.render(meta, ROOT), \
+      f"{meta['doc']}: {meta['name']} differs from its data: run python scripts/doc_tables.py"
+
+
+def test_sections_round_trip_and_a_changed_number_is_caught(tmp_path):
+  doc = tmp_path / "d.md"
+  doc.write_text("# t\n\nprose\n", encoding="utf-8")
+  text = doc_tables.section("x", "*made here*", "| a |\n|---|\n| 1 |")
+  doc_tables.write_section(doc, "x", text)
+  assert doc_tables.read_section(doc, "x") == text
+  doc_tables.write_section(doc, "x", text)  # idempotent: replaced, not appended again
+  assert doc.read_text(encoding="utf-8").count("<!-- table:x -->") == 1
+  doc.write_text(doc.read_text(encoding="utf-8").replace("| 1 |", "| 2 |"), encoding="utf-8")
+  assert doc_tables.read_section(doc, "x") != text
+  assert doc_tables.read_section(doc, "y") is None
+  assert doc_tables.read_section(doc, "x", prefix="fidelity") is None
+
+
+def test_check_fails_on_a_stale_table(tmp_path):
+  """``stale`` (what scripts/doc_tables.py --check reports) names a table whose text moved."""
+  meta = next(m for m in METAS if m["kind"] == "calibration-profiles")
+  for p in [meta["doc"], *([meta["data"]] if isinstance(meta["data"], str) else meta["data"])]:
+    (tmp_path / p).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / p).write_bytes((ROOT / p).read_bytes())
+  (tmp_path / doc_tables.META_DIR).mkdir(parents=True)
+  (tmp_path / doc_tables.META_DIR / "t.meta.json").write_text(json.dumps(meta), encoding="utf-8")
+  assert doc_tables.stale(tmp_path) == []
+  doc = tmp_path / meta["doc"]
+  old = doc_tables.read_section(doc, meta["name"])
+  doc.write_text(doc.read_text(encoding="utf-8").replace(old, old.replace("| 4/4 |", "| 3/4 |", 1)),
+                 encoding="utf-8")
+  assert doc_tables.stale(tmp_path) == [meta["name"]]
+
+
+def test_documents_list_their_tables_without_raw_data():
+  """Every "raw data not committed" note sits in a document that lists such tables at its end."""
+  for doc in sorted({m["doc"] for m in METAS} | {"docs/REPRODUCTION.md"}):
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    if "raw data not committed:" in text:
+      assert "## Tables without committed raw data" in text, doc
