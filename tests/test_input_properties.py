@@ -522,6 +522,13 @@ def test_scene_presets(case, command):
 @given(mutated(maze_files()), st.sampled_from(["validate", "run", "sweep"]))
 # a 1.5 m channel (no upper bound) was blamed on segments: "path intersects itself"
 @example(({**_MAZE, "channel_width": 1.5}, "channel_width", "type"), "validate")
+# no upper bounds: 10 (mm?) thick walls were "path intersects itself" or an arc's radius,
+# 1e300 m tall walls and a 1e300 deg heading (3 walls of garbage) ran
+@example(({**_MAZE, "wall_thickness": 10.0, "segments": [{"line": 0.1}, {"arc": 0.08, "turn": 45.0},
+                                                          {"line": 0.1}]}, "wall_thickness", "type"),
+         "validate")
+@example(({**_MAZE, "wall_height": 1e300}, "wall_height", "type"), "run")
+@example(({**_MAZE, "heading": 1e300}, "heading", "type"), "sweep")
 def test_maze_files(case, command):
   data, path, kind = case
   files = {"m.toml": data}

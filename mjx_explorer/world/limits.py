@@ -32,6 +32,15 @@ MIN_WALL_HEIGHT = 0.01
 ``scene.PEG_CLEARANCE``): the peg would slide over them and out of the maze."""
 MIN_WALL_THICKNESS = 0.002
 """m: thinner walls are not a rigid constraint for the 1 kHz contact solver."""
+MAX_WALL_THICKNESS = 0.05
+"""m: five times the shipped 10 mm walls: thicker ones are no printed maze (and a thickness
+given in mm, 10, is caught here rather than as a self-intersecting path)."""
+MAX_WALL_HEIGHT = 0.2
+"""m: five times the shipped 40 mm walls: the peg's contact with a wall is within 25 mm of
+the floor, so a taller wall changes nothing but the model; a height in mm is caught here."""
+MAX_HEADING_TURNS = 360.0
+"""deg: the largest |heading| of a maze's entry: one full turn (beyond about 1e16 deg, sine
+and cosine keep no digit of the angle and the walls are garbage)."""
 MAX_WALLS = 1024
 """Walls one maze may have (the shipped mazes need at most 40; long mazes for the wall window
 of issue 17 about 640): it bounds the time and memory of ``validate`` (pieces x walls
@@ -71,9 +80,15 @@ def wall_problem(thickness: float, height: float) -> tuple[str, str] | None:
   """(field, why) of walls too thin or too low to hold the peg in the channel, or None."""
   if not thickness >= MIN_WALL_THICKNESS:
     return "wall_thickness", f"must be >= {MIN_WALL_THICKNESS:g} m, got {thickness:g}"
+  if thickness > MAX_WALL_THICKNESS:
+    return "wall_thickness", (f"must be <= {MAX_WALL_THICKNESS:g} m (five times the shipped "
+                              f"10 mm walls; a thickness in mm?), got {thickness:g}")
   if not height >= MIN_WALL_HEIGHT:
     return "wall_height", (f"must be >= {MIN_WALL_HEIGHT:g} m (lower walls pass under the "
                            f"peg), got {height:g}")
+  if height > MAX_WALL_HEIGHT:
+    return "wall_height", (f"must be <= {MAX_WALL_HEIGHT:g} m (five times the shipped 40 mm "
+                           f"walls; a height in mm?), got {height:g}")
   return None
 
 

@@ -193,12 +193,19 @@ def parse(data: dict, source: str) -> Maze:
   w, t, h = (_num(data, k, source, k) for k in ("channel_width", "wall_thickness", "wall_height"))
   for k, v in (("channel_width", w), ("wall_thickness", t), ("wall_height", h)):
     _check(v > 0, source, k, f"must be > 0, got {v:g}")
+  # the limits before the segments, whose checks use them (an arc's radius vs a thick wall)
+  _check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
+  field, problem = limits.wall_problem(t, h) or ("", None)
+  _check(problem is None, source, field, problem or "")
   _check("origin" in data, source, "origin", "missing")
   xy = data["origin"]
   _check(isinstance(xy, list) and len(xy) == 2, source, "origin",
          f"must be [x, y] in m, got {xy!r}")
   origin = tuple(_num({"v": v}, "v", source, "origin") for v in xy)
   heading = _num(data, "heading", source, "heading")
+  _check(abs(heading) <= limits.MAX_HEADING_TURNS, source, "heading",
+         f"must be in [-{limits.MAX_HEADING_TURNS:g}, {limits.MAX_HEADING_TURNS:g}] deg (one "
+         f"turn), got {heading:g}")
   floor_z = _num(data, "floor_z", source, "floor_z", 0.10)
   arc_step = _num(data, "arc_step", source, "arc_step", 15.0)
   _check(0 < arc_step <= 90, source, "arc_step", f"must be in (0, 90], got {arc_step:g}")
