@@ -287,9 +287,9 @@ def mean(vals) -> str:
   return f"{vals.mean():.2f}" if vals.size else "-"
 
 
-def compare_tables(rows: list[dict]) -> str:
-  """Markdown: per family x profile x variant outcomes (Wilson 95 %), CT/ED/F_avg on the
-  instances both variants complete, then failure classes per variant."""
+def pairs(rows: list[dict]) -> tuple[dict[tuple, dict[int, dict]], set[str]]:
+  """A compare run's rows by instance (maze, start, friction, seed, profile, noise): {variant:
+  row}; and the mazes left out because their start already counts as past the exit."""
   pair: dict[tuple, dict[int, dict]] = {}
   left_out = set()
   for r in rows:
@@ -300,6 +300,13 @@ def compare_tables(rows: list[dict]) -> str:
     key = (c["maze"], c["lateral"], c["heading"], c["friction"], c["seed"], c["profile"],
            c["noise_std"])
     pair.setdefault(key, {})[c["variant"]] = r
+  return pair, left_out
+
+
+def compare_tables(rows: list[dict]) -> str:
+  """Markdown: per family x profile x variant outcomes (Wilson 95 %), CT/ED/F_avg on the
+  instances both variants complete, then failure classes per variant."""
+  pair, left_out = pairs(rows)
   fams = sorted({r["family"] for r in rows}, key=lambda f: (f.startswith("gen"), f))
   lines = ["| family | profile | variant | success (95 % CI) | abort | timeout | "
            "both ok | CT (s) | ED (m) | F_avg (N) | F_avg true (N) |",

@@ -157,10 +157,66 @@ def census_compare(root: Path, meta: Mapping) -> str:
   return census.compare_tables(read_json(_paths(root, meta)[0])["rows"])
 
 
+def _rate(k: int, n: int) -> str:
+  lo, hi = stats.wilson(k, n)
+  return f"{k}/{n} = {100 * k / max(n, 1):.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def census_compare_summary(root: Path, meta: Mapping) -> str:
+  """The headline of a ``census.py compare`` run: on the generated mazes (self-tuning),
+  success per variant, aborts / timeouts, per family, F_avg / CT / ED on the instances both
+  variants complete; on the shipped mazes the successes of every profile."""
+  from mjx_explorer.study import census  # noqa: PLC0415  (imports jax)
+  pair, _ = census.pairs(read_json(_paths(root, meta)[0])["rows"])
+  full = [v for v in pair.values() if len(v) == 2]
+  gen = [v for v in full if v[0]["family"].startswith("gen") and v[0]["case"]["profile"] == "self-tuning"]
+  shipped = [v for v in full if not v[0]["family"].startswith("gen")]
+  both = [v for v in gen if v[0]["outcome"] == "success" and v[1]["outcome"] == "success"]
+  ok = lambda sel, var: sum(v[var]["outcome"] == "success" for v in sel)
+  cnt = lambda sel, var, o: sum(v[var]["outcome"] == o for v in sel)
+  mean = lambda var, key: _mean([_num(v[var][key]) for v in both])
+  fa, fb = mean(0, "f_avg"), mean(1, "f_avg")
+  lines = ["| | paper | robust |", "|---|---|---|",
+           f"| success (95 % Wilson CI) | {_rate(ok(gen, 0), len(gen))} | **{_rate(ok(gen, 1), len(gen))}** |",
+           f"| aborts / timeouts | {cnt(gen, 0, 'error')} / {cnt(gen, 0, 'timeout')} | "
+           f"{cnt(gen, 1, 'error')} / {cnt(gen, 1, 'timeout')} |"]
+  for fam, label in (("gen-corner", "gen-corner (an L corner)"),
+                     ("gen-smooth", "gen-smooth (lines and arcs)")):
+    sel = [v for v in gen if v[0]["family"] == fam]
+    lines.append(f"| {label} | {_rate(ok(sel, 0), len(sel))} | {_rate(ok(sel, 1), len(sel))} |")
+  lines += [f"| F_avg on the {len(both)} instances both complete (N) | {fa:.2f} | **{fb:.2f}** "
+            f"({fb / fa:.2f} x the paper's) |",
+            f"| CT / ED on those (s / m) | {mean(0, 'ct'):.2f} / {mean(0, 'ed'):.2f} | "
+            f"{mean(1, 'ct'):.2f} / {mean(1, 'ed'):.2f} |",
+            f"| shipped mazes, 3 profiles x {meta.get('starts', 4)} starts | "
+            f"{ok(shipped, 0)}/{len(shipped)} | **{ok(shipped, 1)}/{len(shipped)}** |"]
+  return "\n".join(lines)
+
+
+def census_examples(root: Path, meta: Mapping) -> str:
+  """One replayable example per failure class (``scripts/census.py examples``' JSON): the
+  instance, the paper variant's outcome, the robust variant's, the figure. ``meta["notes"]``:
+  per class, text added to the paper cell (``str.format`` of the paper variant's record)."""
+  notes = meta.get("notes", {})
+  lines = ["| class | instance | paper | robust | figure |", "|---|---|---|---|---|"]
+  for e in read_json(_paths(root, meta)[0]):
+    cells = []
+    for var in ("paper", "robust"):
+      r = e[var]
+      cell = {"success": f"success, CT {_num(r['ct']):.1f} s",
+              "error": f"error at {_num(r['duration']):.1f} s"}.get(r["outcome"], r["outcome"])
+      cells.append(cell + (notes.get(e["class"], "").format(**r) if var == "paper" else ""))
+    lines.append(f"| {e['class']} | {e['case']['maze']}, {e['case']['profile']} | {cells[0]} | "
+                 f"{cells[1]} | ![]({e['png']}) |")
+  return "\n".join(lines)
+
+
 KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "sweep-maze-profile": sweep_maze_profile,
     "calibration-profiles": calibration_profiles,
     "census-compare": census_compare,
+    "census-examples": census_examples,
+    "census-compare-summary": census_compare_summary,
 }
 
 
