@@ -186,7 +186,7 @@ def _check_size(c: Mapping[str, Any], source: str) -> None:
   config_lib.check_memory((c["candidates"] + 1) * per, config_lib.PLANNED_BYTES, source,
                           "candidates", "instances per round")
   config_lib.check_memory(c["candidates"] ** 2 * len(c["factors"]), 8, source, "candidates",
-                          "pairwise distances of the maximin design")
+                          "pairwise terms of the design (quadratic in the candidates)")
   if c["batch"] > c["candidates"] + 1:
     raise error(source, "batch", f"{c['batch']} candidates per compiled batch, more than a "
                 f"round holds (candidates + 1 = {c['candidates'] + 1}, with the baseline); the "
