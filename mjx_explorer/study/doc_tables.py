@@ -211,11 +211,33 @@ def census_examples(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+OUTCOME_NAMES = ("success", "error", "timeout")
+"""``loop.metrics.OUTCOMES``: the outcome codes of a metrics JSON."""
+
+
+def lane_metrics(root: Path, meta: Mapping) -> str:
+  """The lanes of a figure's metrics JSON ({lane: metrics}, e.g. scripts/passivity_figure.py's):
+  outcome, CT, F_avg, F_peak, injected energy, tank-limited share. ``meta["labels"]``: the
+  lanes' labels in the table, in the JSON's order."""
+  lanes = read_json(_paths(root, meta)[0])
+  labels = meta.get("labels") or list(lanes)
+  lines = ["| lane | outcome | CT (s) | F_avg (N) | F_peak (N) | injected (mJ) | tank-limited steps |",
+           "|---|---|---|---|---|---|---|"]
+  for label, m in zip(labels, lanes.values(), strict=True):
+    out = m["outcome"]
+    out = OUTCOME_NAMES[out] if isinstance(out, int) else out
+    lines.append(f"| {label} | {out} | {_f(_num(m['ct']), '.3f')} | {_f(_num(m['f_avg']), '.2f')} | "
+                 f"{_f(_num(m['f_peak']), '.2f')} | {_f(1e3 * _num(m['e_injected']), '.3g')} | "
+                 f"{_f(100 * _num(m['limited_share']), '.2g')} % |")
+  return "\n".join(lines)
+
+
 KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "sweep-maze-profile": sweep_maze_profile,
     "calibration-profiles": calibration_profiles,
     "census-compare": census_compare,
     "census-examples": census_examples,
+    "lane-metrics": lane_metrics,
     "census-compare-summary": census_compare_summary,
 }
 
