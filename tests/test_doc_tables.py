@@ -3,6 +3,7 @@ what its committed raw data give, and the marker code shared with FIDELITY.md ro
 No simulation: the renderers read committed CSV/JSON only."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -58,9 +59,20 @@ def test_check_fails_on_a_stale_table(tmp_path):
   assert doc_tables.stale(tmp_path) == [meta["name"]]
 
 
-def test_documents_list_their_tables_without_raw_data():
-  """Every "raw data not committed" note sits in a document that lists such tables at its end."""
-  for doc in sorted({m["doc"] for m in METAS} | {"docs/REPRODUCTION.md"}):
-    text = (ROOT / doc).read_text(encoding="utf-8")
-    if "raw data not committed:" in text:
-      assert "## Tables without committed raw data" in text, doc
+DOCS = ("docs/REPRODUCTION.md", "docs/ROBUSTNESS.md", "docs/PASSIVITY.md")
+
+
+@pytest.mark.parametrize("doc", DOCS)
+def test_every_marked_table_has_its_meta_and_unbacked_ones_are_listed(doc):
+  """Every ``table:`` section of the document has a meta file (no hand-edited orphan), and
+  each "raw data not committed" table is one bullet of the closing section."""
+  text = (ROOT / doc).read_text(encoding="utf-8")
+  marked = re.findall(r"^<!-- table:([\w.-]+) -->$", text, re.M)
+  assert sorted(marked) == sorted(m["name"] for m in METAS if m["doc"] == doc)
+  assert len(set(marked)) == len(marked)
+  assert "## Tables without committed raw data" in text, doc
+  tail = text.split("## Tables without committed raw data", 1)[1]
+  assert "\n## " not in tail, f"{doc}: the list must be the last section"
+  notes = text.count("\nraw data not committed: ")
+  bullets = sum(line.startswith("- ") for line in tail.splitlines())
+  assert notes == bullets, f"{doc}: {notes} tables marked, {bullets} listed"
