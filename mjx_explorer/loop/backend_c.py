@@ -1,10 +1,11 @@
 """MuJoCo C physics under the JAX controller and planner (``RolloutConfig.backend = "c"``).
 
 EXPERIMENTAL (issue 25): in free space the trajectory equals MJX's (within 1e-6 m over 1 s,
-tests/test_backend_c.py); over whole contact-rich runs it differs from MJX about as much as
-MJX does from itself under a 1 um start shift, and the equivalence sweep of 24 pegs
-(scripts/backend_equivalence.py) fails narrowly: 6 outcomes changed against 6 and 5 by
-the shifts (docs/BENCHMARKS.md, "C physics backend"). MJX stays the default.
+tests/test_backend_c.py), and one step from the same state in contact gives the same
+constraint forces. Over whole runs the equivalence sweeps fail (scripts/backend_equivalence.py,
+docs/BENCHMARKS.md "C physics backend"): on 24 pegs narrowly (6 outcomes changed, the 1 um
+shifts 6 and 5); on 48 Panda systematically (9 against 2: the stiff profile jams on maze 1's
+arc on C and slides on MJX). MJX stays the default.
 
 What is computed where, per 1 ms control step of a batch of B instances:
 
