@@ -17,6 +17,8 @@ from mjx_explorer.loop import rollout
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import runner as runner_lib
 
+pytestmark = pytest.mark.xdist_group(__name__)  # one worker: the module-scoped runs once
+
 X_TOL = 1e-5  # m
 F_TOL = 1e-3  # N
 
