@@ -12,7 +12,8 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "mjx_explorer"
 
-CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "pytree", "params", "linalg")
+CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "pytree", "params", "linalg",
+        "progress")
 """Ground floor: modules directly in the package that import no other layer."""
 
 ALLOWED = {

@@ -303,7 +303,7 @@ class Runner:
 
     ``c_batch``: a batch from ``batch(worlds)`` to run (default: a fresh one).
     """
-    from mjx_explorer.study import progress as progress_lib  # noqa: PLC0415 (layering)
+    from mjx_explorer import progress as progress_lib  # noqa: PLC0415
     reason = refusal(self.cfg, observe)
     if reason:
       raise ValueError(reason)

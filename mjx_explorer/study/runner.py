@@ -19,7 +19,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.loop import backend_c
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
-from mjx_explorer.study import progress as progress_lib
+from mjx_explorer import progress as progress_lib
 from mjx_explorer.study import sharding
 from mjx_explorer.world import scene as scene_lib
 

@@ -44,7 +44,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer.study import progress as progress_lib
+from mjx_explorer import progress as progress_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.study import scenes as scenes_lib
