@@ -23,11 +23,14 @@ _xla_flags.pin_isa(ORACLE_ISA)
 
 import mjx_explorer  # noqa: E402,F401
 
-HEAVY_FIRST = ("test_tune.py", "test_regression.py", "test_notebooks.py", "test_window.py",
+HEAVY_FIRST = ("test_tune.py", "test_regression.py", "test_notebooks.py", "test_backend_c.py",
+               "test_faults.py", "test_window.py",
                "test_relaxed.py", "test_rollout.py", "test_cli.py", "test_scene.py",
                "test_sweep.py", "test_sharding.py", "test_calibration_fields.py",
-               "test_energy.py", "test_viz_paper.py", "test_xla_flag.py")
-"""Test modules, costliest first (measured with --durations on 2 cores, 2026-12-16)."""
+               "test_energy.py", "test_viz_paper.py", "test_xla_flag.py", "test_fields.py",
+               "test_input_properties.py")
+"""Test modules, costliest first (measured with --durations on 2 cores, 2026-12-16; the C backend,
+fault, field and property modules of 2026-12-18 placed by their measured module times)."""
 
 
 def pytest_collection_modifyitems(config, items):
