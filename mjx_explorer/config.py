@@ -255,6 +255,20 @@ def profile_name(v: Any, source: str, field: str) -> str:
   return v
 
 
+F32_MAX = 3.4028234663852886e38
+"""The largest float32: ``Params`` are float32 arrays, so a larger value would become inf."""
+
+
+def param_number(v: Any, source: str, field: str) -> float:
+  """A Params value: a finite number that float32 holds."""
+  if not is_num(v):
+    raise error(source, field, f"must be a number, got {v!r}")
+  if abs(v) > F32_MAX:
+    raise error(source, field, f"must be within float32's range (|x| <= {F32_MAX:.4g}: the "
+                f"parameters are float32), got {v!r}")
+  return float(v)
+
+
 def param_values(table: Mapping, source: str, section: str = "params") -> dict[str, Any]:
   """``[params]``: field -> number (as float), ``profile`` -> a profile name."""
   out: dict[str, Any] = {}
@@ -263,10 +277,8 @@ def param_values(table: Mapping, source: str, section: str = "params") -> dict[s
     field = param_name(k, source, name) and name
     if k == "profile":
       out[k] = profile_name(v, source, field)
-    elif not is_num(v):
-      raise error(source, field, f"must be a number, got {v!r}")
     else:
-      out[k] = float(v)
+      out[k] = param_number(v, source, field)
   return out
 
 

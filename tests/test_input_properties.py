@@ -394,7 +394,8 @@ def tune_configs(draw) -> dict:
   if not train or draw(st.booleans()):
     train["n_generated"] = draw(st.integers(1, 2))
     if draw(st.booleans()):
-      train["generator"] = {"n_segments": [2, 3], "line_length": draw(_range(0.03, 0.12))}
+      train["generator"] = {"n_segments": [2, 3], "line_length": [
+          draw(st.floats(0.03, 0.08)), draw(st.floats(0.08, 0.12))]}
   if draw(st.booleans()):
     train["lateral"] = draw(_sym(0.004))
     train["heading"] = draw(_sym(5.0))
@@ -497,6 +498,8 @@ def test_calibrate_configs(case):
 @given(mutated(scene_presets()), st.sampled_from(["run", "sweep", "tune", "calibrate"]))
 # blamed the config's (absent) scene key, not the --scene file
 @example(({"world": math.inf, "params": {}}, "world", "type"), "calibrate")
+# 1e300 passed the scene, became inf in float32 and was blamed on the config's params.noise_std
+@example(({"world": {}, "params": {"noise_std": 1e300}}, "params.noise_std", "type"), "sweep")
 def test_scene_presets(case, command):
   """A scene preset through every command's --scene (and a calibration's scene key)."""
   data, path, kind = case

@@ -76,8 +76,7 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
                   "config or with --set)")
     if k not in params_lib.FIELDS:
       raise error(source, f"params.{k}", "unknown parameter")
-    if not config_lib.is_num(v):
-      raise error(source, f"params.{k}", f"must be a number, got {v!r}")
+    config_lib.param_number(v, source, f"params.{k}")
   try:
     params_lib.make(**params)
   except params_lib.ParamsError as err:
