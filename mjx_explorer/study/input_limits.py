@@ -63,8 +63,8 @@ def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
       continue
     x = config_lib.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
                                   nonneg=k == "corner_prob"), source, f)
-    walls = limits.wall_problem(x if k == "wall_thickness" else 1.0,
-                                x if k == "wall_height" else 1.0)
+    walls = limits.wall_problem(x if k == "wall_thickness" else limits.MIN_WALL_THICKNESS,
+                                x if k == "wall_height" else limits.MIN_WALL_HEIGHT)
     problem = (limits.channel_problem(x) if k == "channel_width" else
                walls[1] if walls else
                f"must be in [0, 1], got {x:g}" if k == "corner_prob" and x > 1 else
