@@ -11,41 +11,15 @@ the successes, F_avg; beside the paper's outcome (docs/FACTS.md).
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-import numpy as np
 
 import mjx_explorer  # noqa: F401
-from mjx_explorer import params as params_lib
-from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import stats
+from mjx_explorer.study import validation
 
-PAPER = {("maze1_cluttered", "high"): "abort (> 60 N)", ("maze1_cluttered", "low"): "abort, dx_max ~0.07",
-         ("maze1_cluttered", "self-tuning"): "success", ("maze2", "self-tuning"): "success, dx_max ~0.04",
-         ("maze3", "self-tuning"): "success, dx_max ~0.06"}
-
-
-def rows_of(label: str, path: str) -> list[str]:
-  t = results_lib.read_table(Path(path))
-  f = lambda v: "-" if not np.isfinite(v) else f"{v:.3f}"
-  out = []
-  for maze in ("maze1_cluttered", "maze2", "maze3"):
-    for profile, p in params_lib.PROFILES.items():
-      m = (t["maze"] == maze) & (t["k_max"] == p["k_max"]) & (t["k_min"] == p["k_min"])
-      ok = t["outcome"][m] == "success"
-      k, n = int(ok.sum()), int(m.sum())
-      lo, hi = stats.wilson(k, n)
-      dx, fa = t["dx_max"][m], t["f_avg"][m]
-      out.append(f"| {label} | {maze} | {profile} | {k}/{n} [{lo:.2f}, {hi:.2f}] | "
-                 f"{int((t['outcome'][m] == 'error').sum())} | {f(np.mean(dx))} | "
-                 f"{f(np.mean(dx[ok])) if ok.any() else '-'} | {np.mean(fa):.1f} | "
-                 f"{PAPER.get((maze, profile), '(not reported)')} |")
-  return out
+rows_of, PAPER = validation.rows_of, validation.PAPER
 
 
 def main(argv: list[str]) -> int:
-  lines = ["| scene | maze | profile | success [95 % CI] | aborts | dx_max all (m) | "
-           "dx_max successes (m) | F_avg (N) | paper |", "|---|---|---|---|---|---|---|---|---|"]
+  lines = list(validation.HEADER)
   for arg in argv:
     label, path = arg.split("=", 1)
     lines += rows_of(label, path)

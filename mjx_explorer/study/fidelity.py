@@ -143,6 +143,8 @@ def render(meta: Mapping[str, str], root: str | Path = ".") -> str:
   root = Path(root)
   if meta["kind"] == "sweep-effects":
     return section(meta["name"], provenance_line(meta), sweep_effects(root, meta))
+  if meta["kind"] == "validation":
+    return section(meta["name"], provenance_line(meta), validation_table(root, meta))
   config = tomllib.loads((root / meta["config"]).read_text(encoding="utf-8"))
   names = tuple(config["factors"])
   bounds = {n: tuple(map(float, v)) for n, v in config["factors"].items()}
@@ -172,6 +174,25 @@ def sweep_effects(root: Path, meta: Mapping[str, str]) -> str:
     path.write_bytes(raw)
     rows = results_lib.read_table(path)
   return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
+
+
+def validation_table(root: Path, meta: Mapping[str, str]) -> str:
+  """Experiments 2 and 3 per maze and profile (``study.validation``) from the validation
+  sweeps' results (.csv or .csv.gz), one labelled block of rows per ``label=path`` of
+  ``meta["data"]`` (comma-separated)."""
+  import gzip  # noqa: PLC0415
+  import tempfile  # noqa: PLC0415
+  from mjx_explorer.study import validation  # noqa: PLC0415
+  lines = list(validation.HEADER)
+  with tempfile.TemporaryDirectory() as tmp:
+    for item in meta["data"].split(","):
+      label, rel = item.strip().split("=", 1)
+      data = root / rel
+      raw = gzip.decompress(data.read_bytes()) if data.suffix == ".gz" else data.read_bytes()
+      path = Path(tmp) / f"{label}.csv"
+      path.write_bytes(raw)
+      lines += validation.rows_of(label, str(path))
+  return "\n".join(lines)
 
 
 def metas(root: str | Path = ".") -> list[dict[str, str]]:
