@@ -40,6 +40,12 @@ segments = [{ line = 0.03 }, { arc = 0.08, turn = -90.0 }, { line = 0.12 }]
 
 WORLD_CASES = {"solimp_dmin": 0.5, "solimp_width": 0.01, "channel_width": 0.038,
                "arc_scale": 0.6}
+WITH = {"solimp_width": {"solimp_dmin": 0.5}}
+"""Other fields a case's lane sets too, and its reference lane: solimp's width shapes the
+impedance between dmin and dmax, so at the nominal dmin 0.9 (dmax 0.95) it moves the final
+state by ~3e-7 m, the size of a rounding difference between two CPUs (under
+--xla_cpu_max_isa=SSE4_2 it did not clear 1e-6); against the dmin = 0.5 lane it acts."""
+REFERENCE = {"solimp_width": "solimp_dmin"}
 PARAM_CASES = {"bias_x": 3.0, "bias_y": -3.0, "latency": 20.0, "joint_friction": 1.0}
 
 
@@ -55,7 +61,8 @@ def lanes(maze_path):
   """(names, final qpos per lane, f_avg per lane) of one 2.5 s batched peg rollout."""
   names = ["nominal", *WORLD_CASES, *PARAM_CASES]
   insts = [instances_lib.Instance(maze_path, lateral=-0.004, heading=10.0, seed=3,
-                                  **({n: WORLD_CASES[n]} if n in WORLD_CASES else {}))
+                                  **({n: WORLD_CASES[n], **WITH.get(n, {})}
+                                     if n in WORLD_CASES else {}))
            for n in names]
   ps = [params_lib.make("self-tuning", noise_std=0.0,
                         **({n: PARAM_CASES[n]} if n in PARAM_CASES else {})) for n in names]
@@ -72,9 +79,9 @@ def lanes(maze_path):
 @pytest.mark.parametrize("field", [*WORLD_CASES, *PARAM_CASES])
 def test_every_calibration_field_changes_the_simulation(lanes, field):
   names, qpos, met = lanes
-  j = names.index(field)
+  j, ref = names.index(field), names.index(REFERENCE.get(field, "nominal"))
   assert met["f_peak"][0] > 2.0  # the nominal lane touched a wall: contact fields can act
-  assert np.max(np.abs(qpos[j] - qpos[0])) > 1e-6, (field, qpos[j], qpos[0])
+  assert np.max(np.abs(qpos[j] - qpos[ref])) > 1e-5, (field, qpos[j], qpos[ref])
 
 
 def test_delay_line_returns_the_estimate_latency_steps_old():
