@@ -97,7 +97,10 @@ def test_sweep_first_chunk_reproduces_rows_0_to_31(tmp_path):
 def test_oracle_instruction_set_is_pinned():
   """The cause of the cross-machine failure (issue 26): XLA compiles for the host's ISA, so an
   unpinned run on an AVX-512 host and one on an AVX2 host round differently (README there).
-  The suite pins the oracle's ISA unless the caller chose another cap."""
+  The suite pins the oracle's ISA unless the caller chose another cap (x86-64 hosts only)."""
+  import platform
+  if platform.machine().lower() not in ("x86_64", "amd64"):
+    pytest.skip("not an x86-64 host: no ISA cap, the oracles compare to tolerances")
   assert _xla_flags.max_isa() is not None
   if _xla_flags.max_isa() == conftest.ORACLE_ISA:
     assert EXACT == (_xla_flags.effective_isa() == conftest.ORACLE_ISA)
