@@ -11,8 +11,10 @@ the successes, F_avg; beside the paper's outcome (docs/FACTS.md).
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import mjx_explorer  # noqa: F401
+from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import validation
 
 rows_of, PAPER = validation.rows_of, validation.PAPER
@@ -22,7 +24,7 @@ def main(argv: list[str]) -> int:
   lines = list(validation.HEADER)
   for arg in argv:
     label, path = arg.split("=", 1)
-    lines += rows_of(label, path)
+    lines += rows_of(label, results_lib.read_table(Path(path)))
   print("\n".join(lines))
   return 0
 

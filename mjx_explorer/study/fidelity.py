@@ -33,11 +33,6 @@ P_ALL_MIN = 0.5
 SHORT = {"high": "high", "low": "low", "self-tuning": "self"}
 
 
-def read_csv(path: str | Path) -> list[dict[str, str]]:
-  with open(path, newline="", encoding="utf-8") as f:
-    return list(csv.DictReader(f))
-
-
 def _num(x: str) -> float:
   return float(x) if x not in ("", None) else math.nan
 
@@ -148,7 +143,7 @@ def render(meta: Mapping[str, str], root: str | Path = ".") -> str:
   config = tomllib.loads((root / meta["config"]).read_text(encoding="utf-8"))
   names = tuple(config["factors"])
   bounds = {n: tuple(map(float, v)) for n, v in config["factors"].items()}
-  history = read_csv(root / meta["data"])
+  history = doc_tables.read_csv(root / meta["data"])
   if meta["kind"] == "candidates":
     body = candidates_table(history, names, int(meta.get("top", 8)))
   elif meta["kind"] == "effects":
@@ -158,21 +153,23 @@ def render(meta: Mapping[str, str], root: str | Path = ".") -> str:
   return section(meta["name"], provenance_line(meta), body)
 
 
+def results_table(path: Path):
+  """A results.csv (or .csv.gz) as ``results.read_table`` reads it (columns of arrays)."""
+  import tempfile  # noqa: PLC0415
+  from mjx_explorer.study import results as results_lib  # noqa: PLC0415
+  with tempfile.TemporaryDirectory() as tmp:
+    plain = Path(tmp) / "results.csv"
+    plain.write_bytes(doc_tables.read_bytes(path))
+    return results_lib.read_table(plain)
+
+
 def sweep_effects(root: Path, meta: Mapping[str, str]) -> str:
   """The main-effect table (``study.effects``) of a randomised sweep's results (.csv or
   .csv.gz) under the sweep config that drew them."""
-  import gzip  # noqa: PLC0415
-  import tempfile  # noqa: PLC0415
   from mjx_explorer.study import effects  # noqa: PLC0415
-  from mjx_explorer.study import results as results_lib  # noqa: PLC0415
   from mjx_explorer.study import sweep as sweep_lib  # noqa: PLC0415
   config = sweep_lib.load_config(root / meta["config"])
-  data = root / meta["data"]
-  raw = gzip.decompress(data.read_bytes()) if data.suffix == ".gz" else data.read_bytes()
-  with tempfile.TemporaryDirectory() as tmp:
-    path = Path(tmp) / "results.csv"
-    path.write_bytes(raw)
-    rows = results_lib.read_table(path)
+  rows = results_table(root / meta["data"])
   return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
 
 
@@ -180,18 +177,11 @@ def validation_table(root: Path, meta: Mapping[str, str]) -> str:
   """Experiments 2 and 3 per maze and profile (``study.validation``) from the validation
   sweeps' results (.csv or .csv.gz), one labelled block of rows per ``label=path`` of
   ``meta["data"]`` (comma-separated)."""
-  import gzip  # noqa: PLC0415
-  import tempfile  # noqa: PLC0415
   from mjx_explorer.study import validation  # noqa: PLC0415
   lines = list(validation.HEADER)
-  with tempfile.TemporaryDirectory() as tmp:
-    for item in meta["data"].split(","):
-      label, rel = item.strip().split("=", 1)
-      data = root / rel
-      raw = gzip.decompress(data.read_bytes()) if data.suffix == ".gz" else data.read_bytes()
-      path = Path(tmp) / f"{label}.csv"
-      path.write_bytes(raw)
-      lines += validation.rows_of(label, str(path))
+  for item in meta["data"].split(","):
+    label, rel = item.strip().split("=", 1)
+    lines += validation.rows_of(label, results_table(root / rel))
   return "\n".join(lines)
 
 

@@ -6,12 +6,9 @@ scripts/validation_table.py and by the generated tables of docs/FIDELITY.md.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import stats
 
 HEADER = ["| scene | maze | profile | success [95 % CI] | aborts | dx_max all (m) | "
@@ -22,8 +19,8 @@ PAPER = {("maze1_cluttered", "high"): "abort (> 60 N)", ("maze1_cluttered", "low
          ("maze3", "self-tuning"): "success, dx_max ~0.06"}
 
 
-def rows_of(label: str, path: str) -> list[str]:
-  t = results_lib.read_table(Path(path))
+def rows_of(label: str, t) -> list[str]:
+  """The table rows of one scene from its results (``results.read_table``'s columns)."""
   f = lambda v: "-" if not np.isfinite(v) else f"{v:.3f}"
   out = []
   for maze in ("maze1_cluttered", "maze2", "maze3"):
