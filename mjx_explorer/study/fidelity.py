@@ -15,7 +15,6 @@ F_avg high > low > self-tuning and dx_max of low the largest.
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 from typing import Mapping, Sequence
