@@ -39,11 +39,7 @@ def compare(tables: dict) -> dict:
 
 
 def report(cfg, shift: float, cmp: dict, seconds: dict, command: str) -> str:
-  d = cmp["max_diff"]
-  rows = "\n".join(
-      f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
-      f"{weq.TOLERANCE[m]:g} | {'ok' if weq.within(cmp, m) else 'EXCEEDED'} |"
-      for m in weq.TOLERANCE)
+  rows = weq.metric_rows(cmp)
   return (
       f"# C backend equivalence: {cfg.source}\n\n"
       f"`{command}`\n\n"

@@ -87,12 +87,18 @@ def passed(cmp: dict) -> bool:
           and all(within(cmp, m) for m in TOLERANCE))
 
 
-def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
+def metric_rows(cmp: dict) -> str:
+  """The report's table rows: per metric, the variant's largest difference, the shifts',
+  the tolerance and whether the variant stays within them (also the C backend's report)."""
   d = cmp["max_diff"]
-  rows = "\n".join(
+  return "\n".join(
       f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
       f"{TOLERANCE[m]:g} | {'ok' if within(cmp, m) else 'EXCEEDED'} |"
       for m in TOLERANCE)
+
+
+def report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
+  rows = metric_rows(cmp)
   return (
       f"# Window equivalence: {cfg.source}\n\n"
       f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), full scene against "
