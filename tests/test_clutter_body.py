@@ -6,17 +6,14 @@ a heavier or rougher screw pushing back harder on the floating peg (one compiled
 
 import dataclasses
 import importlib.util
-import math
 
-import jax
 import mujoco
 import numpy as np
 import pytest
 
+import peg_batch
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
-from mjx_explorer.control import sensing
-from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import limits
 from mjx_explorer.world import maze as maze_lib
@@ -200,21 +197,8 @@ def test_a_heavier_or_rougher_screw_pushes_back_harder():
       paths[name] = f"{tmp}/{name}.toml"
       __import__("pathlib").Path(paths[name]).write_text(STRAIGHT.format(extra=extra))
     insts = [instances_lib.Instance(paths[n], seed=1) for n in cases]
-    cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot="peg"),
-                                    duration=2.0)
-    m = scene_lib.put_model(cfg.scene)
-    worlds = instances_lib.worlds(cfg.scene, insts)
-  p = params_lib.as_arrays(params_lib.make("high"))
-  peg = scene_lib.ids(cfg.scene).peg_geom
-
-  def one(world, key):
-    def body(s, _):
-      s, _ = rollout_lib.control_step(cfg, m, world, p, s)
-      return s, sensing.true_contact_force(scene_lib.with_world(m, world), s.d, peg)
-    s0 = rollout_lib.init_state(cfg, m, world, key)
-    return jax.lax.scan(body, s0, None, length=cfg.n_steps)[1]
-
-  f = np.asarray(jax.jit(jax.vmap(one))(worlds, instances_lib.keys(insts)))
+    b = peg_batch.make(insts, duration=2.0)
+  f = peg_batch.contact_trace(b, params_lib.as_arrays(params_lib.make("high")))[1]
   push = np.linalg.norm(f[:, 1000:, :2], axis=-1).mean(axis=1)  # the last second
   light, heavy, rough = push
   drag = {n: float(v) for n, v in zip(cases, (0.3 * 0.002, 0.3 * 0.08, 2.0 * 0.002))}

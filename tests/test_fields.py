@@ -9,15 +9,13 @@ normal force of the z impedance. CPU, the floating peg; one compiled program (th
 
 import dataclasses
 
-import jax
 import numpy as np
 import pytest
 
+import peg_batch
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
 from mjx_explorer.config import UserError
-from mjx_explorer.control import sensing
-from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import calibrate
 from mjx_explorer.study import configs
 from mjx_explorer.study import instances as instances_lib
@@ -170,23 +168,10 @@ def test_floor_gap_changes_a_rollout_and_presses_with_the_z_stiffness():
   (the instance's, 0.4) slows the peg, and it rests on the floor, not at the set-point."""
   gaps = (0.002, -0.005)
   insts = [instances_lib.Instance("l_corner", seed=1, floor_gap=g) for g in gaps]
-  cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot="peg"),
-                                  duration=1.0)
-  m = scene_lib.put_model(cfg.scene)
-  worlds = instances_lib.worlds(cfg.scene, insts)
+  b = peg_batch.make(insts, duration=1.0)
   p = params_lib.as_arrays(params_lib.make("high"))
-  peg = scene_lib.ids(cfg.scene).peg_geom
-
-  def one(world, key):
-    def body(s, _):
-      s, _ = rollout_lib.control_step(cfg, m, world, p, s)
-      f = sensing.true_contact_force(scene_lib.with_world(m, world), s.d, peg)
-      return s, (s.d.qpos[:3], f)
-    s0 = rollout_lib.init_state(cfg, m, world, key)
-    return jax.lax.scan(body, s0, None, length=cfg.n_steps)[1]
-
-  x, f = jax.jit(jax.vmap(one))(worlds, instances_lib.keys(insts))
-  x, f = np.asarray(x), np.asarray(f)
+  x, f = peg_batch.contact_trace(b, p)
+  worlds = b.worlds
   k_z = float(p.k_min)
   floor_z = instances_lib.geometry("l_corner").floor_z
   clear, pressed = 0, 1

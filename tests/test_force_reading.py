@@ -13,13 +13,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import peg_batch
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import metrics
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.planning import modes
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results
-from mjx_explorer.world import scene as scene_lib
 
 
 def _acc(f3, n=3, **kw):
@@ -43,13 +43,10 @@ def test_the_3d_reading_counts_the_normal_component_the_planar_one_drops():
 def test_pressed_into_the_floor_the_3d_reading_carries_the_normal_force():
   gaps = (0.002, -0.005)
   insts = [instances_lib.Instance("l_corner", seed=1, floor_gap=g) for g in gaps]
-  cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot="peg"),
-                                  duration=0.5)
-  m = scene_lib.put_model(cfg.scene)
-  worlds = instances_lib.worlds(cfg.scene, insts)
+  cfg, m, worlds, keys = peg_batch.make(insts, duration=0.5)
   p = params_lib.as_arrays(params_lib.make("high"))
   res = jax.jit(rollout_lib.rollout, static_argnums=0)(cfg, m, worlds, p,
-                                                        instances_lib.keys(insts))
+                                                        keys)
   out = rollout_lib.metrics(cfg, res)
   clear, pressed = 0, 1
   np.testing.assert_allclose(out["f_avg_3d"][clear], out["f_avg"][clear], rtol=1e-3, atol=0.05)
@@ -65,15 +62,12 @@ def test_a_payload_error_sags_the_tcp_by_its_weight_over_k_z_and_the_estimate_se
   sags the tcp by 0.3 G / k_z (2.9 mm) and puts -0.3 G (2.9 N) along z into the estimate,
   which the 3-D F_avg counts and the planar one does not."""
   insts = [instances_lib.Instance("l_corner", seed=1), instances_lib.Instance("l_corner", seed=1)]
-  cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot="peg"),
-                                  duration=0.6)
-  m = scene_lib.put_model(cfg.scene)
-  worlds = instances_lib.worlds(cfg.scene, insts)
+  cfg, m, worlds, keys = peg_batch.make(insts, duration=0.6)
   p = params_lib.make("high")
   batch = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v, jnp.float32) for v in x]),
                                  p, p.replace(payload_error=0.3))
   run = jax.jit(rollout_lib.rollout, static_argnums=0)
-  res = run(cfg, m, worlds, batch, instances_lib.keys(insts))
+  res = run(cfg, m, worlds, batch, keys)
   z = np.asarray(res.state.d.qpos[:, 2])
   weight = 0.3 * params_lib.G
   assert z[0] - z[1] == pytest.approx(weight / float(p.k_min), rel=0.1)
