@@ -74,3 +74,21 @@ def test_a_payload_error_sags_the_tcp_by_its_weight_over_k_z_and_the_estimate_se
   out = rollout_lib.metrics(cfg, res)
   assert out["f_avg_3d"][1] - out["f_avg_3d"][0] == pytest.approx(weight, rel=0.15)
   assert abs(out["f_avg"][1] - out["f_avg"][0]) < 0.3
+
+
+def test_the_contact_time_reading_averages_only_the_steps_in_contact():
+  """H14: ``f_avg_contact`` is the planar estimate's mean over the steps whose true planar
+  contact force exceeds ``metrics.CONTACT_N``; ``contact_share`` their fraction. Four steps,
+  estimates 1, 2, 3, 4 N, in contact at the second and the fourth (true 0.2, 3, 0.4, 6 N)."""
+  acc = metrics.init(jnp.zeros(3))
+  for i, (fe, ft) in enumerate(((1.0, 0.2), (2.0, 3.0), (3.0, 0.4), (4.0, 6.0))):
+    acc = metrics.update(acc, jnp.array([0.01 * (i + 1), 0.0]), jnp.zeros(2),
+                         jnp.array([fe, 0.0]), jnp.array([0.0, ft]), jnp.int32(modes.EXPLORE),
+                         jnp.bool_(False), jnp.bool_(False), jnp.bool_(False))
+  out = metrics.summarize(acc, jnp.int32(0), 0.001)
+  assert out["f_avg"] == pytest.approx(2.5)  # the paper's reading: every step
+  assert out["f_avg_contact"] == pytest.approx(3.0)  # (2 + 4) / 2
+  assert out["contact_share"] == pytest.approx(0.5)
+  assert {"f_avg_contact", "contact_share"} <= set(results.metric_columns())
+  never = metrics.summarize(metrics.init(jnp.zeros(3)), jnp.int32(0), 0.001)
+  assert never["f_avg_contact"] == 0.0 and never["contact_share"] == 0.0

@@ -7,6 +7,12 @@ contact solution), max tracking error dx_max = max ||x_d - x||, time in each FSM
 passed the exit), error (the FSM aborted above f_abort) or timeout. Averages run over the
 steps before the outcome.
 
+Two readings of the paper's "average interaction force" beside its F_avg (the planar
+estimate's norm averaged over the whole trial, frozen; docs/FIDELITY.md): ``f_avg_3d``, the
+full 3-D estimate's norm over the trial (H2), and ``f_avg_contact``, the planar estimate's
+norm averaged over the steps in contact only, those whose true planar contact force exceeds
+``CONTACT_N`` (H14), with ``contact_share`` the fraction of steps in contact.
+
 Soft metrics (``SoftMetrics``, the objective of ``jax.grad`` through the soft planner): with
 the gates of ``planning.logic.Soft``, survival S_t = prod (1 - p_exit) of "not yet past the
 exit" and A_t = prod (1 - g(|F| > f_abort)) of "not aborted";
@@ -29,6 +35,9 @@ from mjx_explorer import pytree
 from mjx_explorer.control.impedance import safe_norm
 from mjx_explorer.planning import logic as logic_lib
 from mjx_explorer.planning import modes as modes_lib
+
+CONTACT_N = 0.5  # N: a step is "in contact" above this true planar contact force (H14; a
+# choice: above MuJoCo's grazing contacts of a few mN, below the 5 N force threshold)
 
 OUTCOMES = ("success", "error", "timeout")
 SUCCESS, ERROR, TIMEOUT = 0, 1, 2
@@ -62,6 +71,8 @@ class Accumulator:
   f_est_sum: jax.Array     # N s / dt: sum of ||F_ext estimate|| (planar: the paper's F_avg)
   f_est3_sum: jax.Array    # N s / dt: sum of the 3-D estimate's norm (ledger H2; not the paper's)
   f_true_sum: jax.Array
+  f_contact_sum: jax.Array  # N s / dt: sum of ||F_ext estimate|| over steps in contact (H14)
+  contact_steps: jax.Array  # int32: steps whose true planar contact force exceeds CONTACT_N
   f_est_peak: jax.Array
   f_true_peak: jax.Array
   dx_max: jax.Array        # m
@@ -104,7 +115,8 @@ def init(x0: jax.Array, dim: int = 2) -> Accumulator:
   zi = jnp.zeros((), jnp.int32)
   return Accumulator(
       done=jnp.zeros((), bool), outcome=jnp.asarray(TIMEOUT, jnp.int32),
-      steps=jnp.zeros((), jnp.int32), path=z, f_est_sum=z, f_est3_sum=z, f_true_sum=z, f_est_peak=z,
+      steps=jnp.zeros((), jnp.int32), path=z, f_est_sum=z, f_est3_sum=z, f_true_sum=z,
+      f_contact_sum=z, contact_steps=zi, f_est_peak=z,
       f_true_peak=z, dx_max=z, mode_steps=jnp.zeros(modes_lib.N_MODES, jnp.int32), x_last=x0[:dim],
       energy=EnergyAcc(injected=z, wanted=z, dissipated=z, port=z, drive=z, observer=z,
                        observer_min=z, nonpassive=zi, limited=zi,
@@ -135,6 +147,8 @@ def update(acc: Accumulator, x: jax.Array, x_des: jax.Array, f_est: jax.Array,
       f_est_sum=acc.f_est_sum + w * fe,
       f_est3_sum=acc.f_est3_sum + w * (fe if f_est3 is None else jnp.linalg.norm(f_est3)),
       f_true_sum=acc.f_true_sum + w * ft,
+      f_contact_sum=acc.f_contact_sum + jnp.where(ft > CONTACT_N, w * fe, 0.0),
+      contact_steps=acc.contact_steps + (live & (ft > CONTACT_N)).astype(jnp.int32),
       f_est_peak=jnp.where(live, jnp.maximum(acc.f_est_peak, fe), acc.f_est_peak),
       f_true_peak=jnp.where(live, jnp.maximum(acc.f_true_peak, ft), acc.f_true_peak),
       dx_max=jnp.where(live, jnp.maximum(acc.dx_max, jnp.linalg.norm(x_des - x)), acc.dx_max),
@@ -174,6 +188,8 @@ def summarize(acc: Accumulator, n_bounces, dt: float) -> dict[str, np.ndarray]:
       "f_avg": np.asarray(acc.f_est_sum) / steps,
       "f_avg_true": np.asarray(acc.f_true_sum) / steps,
       "f_avg_3d": np.asarray(acc.f_est3_sum) / steps,
+      "f_avg_contact": np.asarray(acc.f_contact_sum) / np.maximum(np.asarray(acc.contact_steps), 1),
+      "contact_share": np.asarray(acc.contact_steps) / steps,
       "f_peak": np.asarray(acc.f_est_peak),
       "f_peak_true": np.asarray(acc.f_true_peak),
       "dx_max": np.asarray(acc.dx_max),

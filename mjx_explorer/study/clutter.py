@@ -1,8 +1,11 @@
-"""Ledger hypothesis H12 (issue 24, docs/FIDELITY.md): the clutter as the paper shows it, from
-the sweeps of ``examples/clutter_dense_*.toml`` (a results table per scene). Per maze and
-profile: success with its Wilson 95 % interval, aborts, and the means of F_avg, dx_max and
-F_peak with Student-t 95 % intervals over the starts, the mean time of the aborts, beside the
-paper's observation (Kato et al. 2022, Sec. IV-A, Figs. 6 and 8; docs/FACTS.md).
+"""Per maze and profile, with intervals, beside the paper: ledger hypothesis H12 (issue 24,
+docs/FIDELITY.md: the clutter as the paper shows it, ``examples/clutter_dense_*.toml``) and
+the validation of a scene on experiments 2 and 3 (``examples/validate_zeta08_panda_cpu.toml``),
+from a results table per scene. Per maze and profile: success with its Wilson 95 % interval,
+aborts, and the means of F_avg, dx_max and F_peak with Student-t 95 % intervals over the
+starts, the mean time of the aborts, beside the paper's observation (Kato et al. 2022,
+Sec. IV, Figs. 6-9; docs/FACTS.md). Where the rows hold the contact-time reading of F_avg
+(``f_avg_contact`` and ``contact_share``, FIDELITY.md H14) the table gains its two columns.
 """
 
 from __future__ import annotations
@@ -17,6 +20,16 @@ from mjx_explorer.study import stats
 
 HEADER = ["| scene | maze | profile | success [95 % CI] | aborts (mean t, s) | F_avg (N) | "
           "dx_max (m) | F_peak (N) | paper |", "|---|---|---|---|---|---|---|---|---|"]
+CONTACT = ("f_avg_contact", "contact_share")
+"""H14's columns, shown after F_avg where a results table holds them."""
+
+
+def header(t=None) -> list[str]:
+  """The table's header; with the contact-time reading's columns where ``t`` holds them."""
+  if t is None or not has_contact(t):
+    return list(HEADER)
+  return [HEADER[0].replace("| F_avg (N) |", "| F_avg (N) | F_avg contact (N) | contact share |"),
+          HEADER[1] + "---|---|"]
 
 PAPER = {
     ("maze1", "high"): "success, F_avg 23 N, dx_max ~0.04",
@@ -29,7 +42,9 @@ PAPER = {
 PAPER[("maze1_cluttered", "high")] = PAPER[("maze1_cluttered_dense", "high")]
 PAPER[("maze1_cluttered", "low")] = PAPER[("maze1_cluttered_dense", "low")]
 PAPER[("maze1_cluttered", "self-tuning")] = PAPER[("maze1_cluttered_dense", "self-tuning")]
-MAZES = ("maze1", "maze1_cluttered", "maze1_cluttered_dense")
+PAPER[("maze2", "self-tuning")] = "success, dx_max ~0.04"
+PAPER[("maze3", "self-tuning")] = "success, dx_max ~0.06"
+MAZES = ("maze1", "maze1_cluttered", "maze1_cluttered_dense", "maze2", "maze3")
 
 
 def mean_ci(x: np.ndarray, digits: int) -> str:
@@ -45,10 +60,17 @@ def mean_ci(x: np.ndarray, digits: int) -> str:
   return f"{m:.{digits}f} [{m - half:.{digits}f}, {m + half:.{digits}f}]"
 
 
-def rows_of(label: str, t) -> list[str]:
+def has_contact(t) -> bool:
+  """Whether a results table holds the contact-time reading (H14)."""
+  return all(c in t for c in CONTACT)
+
+
+def rows_of(label: str, t, contact: bool | None = None) -> list[str]:
   """The table rows of one scene from its results (``results.read_table``'s columns): every
-  maze of ``MAZES`` it holds, the three profiles each."""
+  maze of ``MAZES`` it holds, the three profiles each; ``contact``: with H14's columns
+  (None: where ``t`` holds them)."""
   out = []
+  contact = has_contact(t) if contact is None else contact
   for maze in MAZES:
     if not np.any(t["maze"] == maze):
       continue
@@ -61,6 +83,9 @@ def rows_of(label: str, t) -> list[str]:
       ends = t["duration"][m][abort]
       aborts = f"{int(abort.sum())}" + (f" ({np.mean(ends):.1f})" if abort.any() else "")
       out.append(f"| {label} | {maze} | {profile} | {k}/{n} [{lo:.2f}, {hi:.2f}] | {aborts} | "
-                 f"{mean_ci(t['f_avg'][m], 1)} | {mean_ci(t['dx_max'][m], 3)} | "
+                 f"{mean_ci(t['f_avg'][m], 1)} | "
+                 + (f"{mean_ci(t['f_avg_contact'][m], 1)} | {mean_ci(t['contact_share'][m], 2)} | "
+                    if contact else "")
+                 + f"{mean_ci(t['dx_max'][m], 3)} | "
                  f"{mean_ci(t['f_peak'][m], 1)} | {PAPER.get((maze, profile), '-')} |")
   return out

@@ -4,8 +4,9 @@ per profile success (Wilson 95 %), aborts, mean F_avg and dx_max (all instances)
 (successes); the spread is the largest change of a profile's success rate between the
 halves, and factors are listed by it (docs/CALIBRATION.md, docs/FIDELITY.md). A ``[grid]``
 factor other than the profile (a reading, say) is split by its levels instead of halves;
-the spread is then the largest change between any two levels. Where the rows hold the 3-D
-reading of F_avg (``f_avg_3d``, FIDELITY.md H2), the table gains its column.
+the spread is then the largest change between any two levels. Where the rows hold another
+reading of F_avg (``READINGS``: the 3-D one, FIDELITY.md H2; the contact-time one and its
+contact share, H14), the table gains its column.
 ``scripts/sensitivity.py`` writes the table; ``study.fidelity`` renders it into FIDELITY.md.
 """
 
@@ -18,6 +19,10 @@ from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import stats
 
 PROFILES = tuple(params_lib.PROFILES)
+
+READINGS = (("f_avg_3d", "F_avg 3-D (N)", 1), ("f_avg_contact", "F_avg contact (N)", 1),
+            ("contact_share", "contact share", 2))
+"""The other readings of F_avg (column, header, decimals), shown where the rows hold them."""
 
 
 def factors(config) -> dict[str, tuple]:
@@ -51,7 +56,7 @@ def cell(rows, mask) -> dict:
   every = np.ones(n, bool)
   return {"k": k, "n": n, "lo": lo, "hi": hi, "aborts": int((rows["outcome"][mask] == "error").sum()),
           "f_avg": mean("f_avg", every), "dx_max": mean("dx_max", every),
-          "f_avg_3d": mean("f_avg_3d", every) if "f_avg_3d" in rows else float("nan"),
+          **{k: mean(k, every) if k in rows else float("nan") for k, _, _ in READINGS},
           "ct": mean("ct", ok), "ed": mean("ed", ok)}
 
 
@@ -79,17 +84,18 @@ def table(rows, facs: dict[str, tuple]) -> list[tuple[str, float, list]]:
 
 def markdown(rows, entries) -> str:
   f = lambda v, d: "-" if not np.isfinite(v) else f"{v:.{d}f}"
-  three = "f_avg_3d" in rows
+  extra = [(k, d) for k, _, d in READINGS if k in rows]
   lines = ["| factor | half | profile | success [95 % CI] | aborts | F_avg (N) | "
-           + ("F_avg 3-D (N) | " if three else "") + "dx_max (m) | CT (s) | ED (m) | spread |",
-           "|---|---|---|---|---|---|" + ("---|" if three else "") + "---|---|---|---|"]
+           + "".join(f"{h} | " for k, h, _ in READINGS if k in rows)
+           + "dx_max (m) | CT (s) | ED (m) | spread |",
+           "|---|---|---|---|---|---|" + "---|" * len(extra) + "---|---|---|---|"]
   for name, spread, halves in entries:
     for label, cells in halves:
       for p in PROFILES:
         c = cells[p]
         lines.append(f"| {name} | {label} | {p} | {c['k']}/{c['n']} [{c['lo']:.2f}, {c['hi']:.2f}] "
                      f"| {c['aborts']} | {f(c['f_avg'], 1)} | "
-                     + (f"{f(c['f_avg_3d'], 1)} | " if three else "")
+                     + "".join(f"{f(c[k], d)} | " for k, d in extra)
                      + f"{f(c['dx_max'], 3)} | {f(c['ct'], 1)} | {f(c['ed'], 2)} | {spread:.2f} |")
   total = {p: cell(rows, profile_mask(rows, p)) for p in PROFILES}
   lines += ["", "All instances: " + "; ".join(

@@ -169,7 +169,9 @@ def clutter_table(root: Path, meta: Mapping) -> str:
   """H12's table (``study.clutter``): per scene, maze and profile, from the clutter sweeps'
   results (.csv or .csv.gz), one labelled block of rows per ``label=path`` of ``meta["data"]``."""
   from mjx_explorer.study import clutter  # noqa: PLC0415
-  lines = list(clutter.HEADER)
-  for label, path in doc_tables.labelled(root, meta):
-    lines += clutter.rows_of(label, results_table(path))
+  tables = [(label, results_table(path)) for label, path in doc_tables.labelled(root, meta)]
+  contact = all(clutter.has_contact(t) for _, t in tables)  # H14's columns where all hold them
+  lines = clutter.header(tables[0][1] if contact else None)
+  for label, t in tables:
+    lines += clutter.rows_of(label, t, contact)
   return "\n".join(lines)
