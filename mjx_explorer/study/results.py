@@ -2,7 +2,8 @@
 
 ``results.csv`` holds one row per instance (``columns``): the instance columns, every
 ``Params`` field and every metric of ``rollout.metrics`` (outcome as text; vector metrics
-split as ``x_final_x``, ``x_final_y``). Floats are the shortest text that round-trips their
+split as ``x_final_x``, ``x_final_y``, and ``x_final_z`` in the sweep of a 3-D maze, whose
+planner works on 3-vectors: ``columns(dim)``; the planar header is as it always was). Floats are the shortest text that round-trips their
 dtype (float32 or 64), so equal text means bitwise-equal numbers. Each finished chunk is
 appended at once (flushed and fsynced, through the file layer ``files``), so a killed sweep loses at most the chunk in flight;
 ``prepare_folder`` checks the manifest ``sweep.json`` and drops partial chunks on resume.
@@ -40,11 +41,16 @@ INSTANCE_COLUMNS = (("index", "chunk", "cell", "maze", "lateral", "heading")
 has, every later world field after it, a new one last."""
 
 
-@functools.lru_cache(maxsize=1)
-def metric_columns() -> tuple[str, ...]:
-  """Scalar columns of ``rollout.metrics`` (vector metrics get _x, _y, ... suffixes)."""
+DIMS = (2, 3)
+"""The planner's vector sizes (``loop.rollout.dim``): planar mazes 2, 3-D mazes 3."""
+
+
+@functools.lru_cache(maxsize=2)
+def metric_columns(dim: int = 2) -> tuple[str, ...]:
+  """Scalar columns of ``rollout.metrics`` for planner vectors of size ``dim`` (vector
+  metrics get _x, _y, ... suffixes: ``x_final`` has ``dim`` of them)."""
   import jax.numpy as jnp
-  met = metrics_lib.summarize(metrics_lib.init(jnp.zeros(3)), np.int32(0), 0.001)
+  met = metrics_lib.summarize(metrics_lib.init(jnp.zeros(3), dim), np.int32(0), 0.001)
   cols = []
   for k, v in met.items():
     n = int(np.prod(np.shape(v)))
@@ -57,8 +63,9 @@ WINDOW_COLUMNS = ("window_overflow",)
 window; ``Runner.run`` always returns it, after the metrics)."""
 
 
-def columns() -> tuple[str, ...]:
-  return INSTANCE_COLUMNS + params_lib.FIELDS + metric_columns() + WINDOW_COLUMNS
+def columns(dim: int = 2) -> tuple[str, ...]:
+  """The header of a results.csv whose planner vectors have size ``dim`` (2: planar)."""
+  return INSTANCE_COLUMNS + params_lib.FIELDS + metric_columns(dim) + WINDOW_COLUMNS
 
 
 def fmt(x: Any) -> str:
@@ -146,16 +153,19 @@ class Results:
     return [dict(zip(self.header, parse_line(self.lines[i]))) for i in sorted(self.lines)]
 
 
-def read_results(path: Path, config: SweepConfig | None = None) -> tuple[Results, bool]:
+def read_results(path: Path, config: SweepConfig | None = None,
+                 dim: int | None = 2) -> tuple[Results, bool]:
   """Reads results.csv, dropping a truncated last line and the rows of incomplete chunks.
 
   Returns (results, repaired): ``repaired`` when something was dropped (the caller
   rewrites the file). Without ``config``, keeps every well-formed row (for replay).
+  ``dim``: the planner's vector size the header must have been built with (``columns``);
+  None accepts the header of any of ``DIMS`` (a reader that does not know the maze).
 
   Raises:
     UserError: a malformed row that is not the last, or a foreign header.
   """
-  want = columns()
+  want = columns(2 if dim is None else dim)
   if not path.exists():
     return Results(want, {}), False
   text = path.read_text(encoding="utf-8")
@@ -165,6 +175,8 @@ def read_results(path: Path, config: SweepConfig | None = None) -> tuple[Results
   if not lines:
     return Results(want, {}), repaired
   header = tuple(parse_line(lines[0]))
+  if dim is None and header in {columns(d) for d in DIMS}:
+    want = header
   if header != want:
     raise UserError(f"{path}: header: columns differ from this version's "
                     f"({len(header)} vs {len(want)}); use another --out")
@@ -209,7 +221,7 @@ def devices() -> dict:
   return {"backend": jax.default_backend(), "count": jax.device_count()}
 
 
-def manifest(config: SweepConfig, scene) -> dict:
+def manifest(config: SweepConfig, scene, dim: int = 2) -> dict:
   """sweep.json. ``devices`` records where the folder was started (not checked on resume);
   ``inputs`` the content hash of every file the config names and the versions
   (``integrity``), checked on resume and replay."""
@@ -219,7 +231,7 @@ def manifest(config: SweepConfig, scene) -> dict:
           "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter,
                     **({"floor": True} if scene.floor else {}),
                     **({"wall_geom": scene.wall_geom} if scene.wall_geom != "capsule" else {})},
-          "columns": list(columns()), "devices": devices(),
+          "columns": list(columns(dim)), "devices": devices(),
           "inputs": integrity.inputs(config.to_dict())}
 
 
@@ -250,14 +262,15 @@ def read_manifest(path: Path) -> dict:
   return data
 
 
-def prepare_folder(out: Path, config: SweepConfig, scene) -> Results:
-  """Checks (or writes) sweep.json; returns the complete chunks' rows of results.csv.
+def prepare_folder(out: Path, config: SweepConfig, scene, dim: int = 2) -> Results:
+  """Checks (or writes) sweep.json; returns the complete chunks' rows of results.csv (whose
+  header must be ``columns(dim)``: ``dim`` the planner's vector size).
 
   Raises:
     UserError: the folder holds another sweep (different config hash or scene).
   """
   path = out / "sweep.json"
-  new = manifest(config, scene)
+  new = manifest(config, scene, dim)
   if path.exists():
     old = read_manifest(path)
     if old.get("config_hash") != new["config_hash"]:
@@ -273,7 +286,7 @@ def prepare_folder(out: Path, config: SweepConfig, scene) -> Results:
   out.mkdir(parents=True, exist_ok=True)
   if not path.exists():
     write_atomic(path, json.dumps(new, indent=1) + "\n")
-  results, repaired = read_results(out / "results.csv", config)
+  results, repaired = read_results(out / "results.csv", config, dim)
   if repaired:
     write_atomic(out / "results.csv", csv_line(results.header) + "".join(
         results.lines[i] for i in sorted(results.lines)))

@@ -134,6 +134,15 @@ def _blame(config: SweepConfig, message: str) -> str:
   return f"params.{names[0]}"
 
 
+def planner_dim(planned, scene) -> int:
+  """The planner's vector size of the sweep (``loop.rollout.dim``): 3 for 3-D mazes (their
+  scene has box slabs; ``instances.scene_for`` refuses a mix of planar and 3-D mazes), 2
+  otherwise. It sizes ``x_final``'s columns (``results.columns``)."""
+  if scene.wall_geom != "box":
+    return 2
+  return getattr(planned[0].instance.geometry(), "dim", 2) if planned else 2
+
+
 def scene_config(config: SweepConfig, planned):
   """The one scene whose wall and clutter slots hold every instance's maze."""
   try:
@@ -219,14 +228,14 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
   try:
     return _run(config, out, planned, scene, primary, quiet, max_chunks, on_chunk)
   except BaseException:
-    if fresh and not _has_rows(out):
+    if fresh and not _has_rows(out, planner_dim(planned, scene)):
       _remove_fresh(out, made)
     raise
 
 
-def _has_rows(out: Path) -> bool:
+def _has_rows(out: Path, dim: int = 2) -> bool:
   try:
-    return bool(results_lib.read_results(out / "results.csv")[0].lines)
+    return bool(results_lib.read_results(out / "results.csv", dim=dim)[0].lines)
   except config_lib.UserError:
     return True  # a file this start did not write: leave it
 
@@ -234,8 +243,9 @@ def _has_rows(out: Path) -> bool:
 def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: bool,
          max_chunks: int | None, on_chunk: Callable[[int], None] | None) -> SweepResult:
   quiet = quiet or not primary
-  columns = results_lib.columns()
-  results = (results_lib.prepare_folder(out, config, scene) if primary
+  dim = planner_dim(planned, scene)
+  columns = results_lib.columns(dim)
+  results = (results_lib.prepare_folder(out, config, scene, dim) if primary
              else results_lib.Results(columns, {}))
   csv_path = out / "results.csv"
   done = results_lib.complete_chunks(config, results)
@@ -287,7 +297,7 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
   n_prog = runner.programs if runner is not None else 0
   if not primary:  # another host's process: it computed, process 0 wrote
     return SweepResult(out, tuple(ran), (), n_prog, len(ran) == int(np.sum(pending)), None)
-  final, _ = results_lib.read_results(csv_path, config)
+  final, _ = results_lib.read_results(csv_path, config, dim)
   complete = len(final.lines) == config.instances
   summary = None
   if complete:

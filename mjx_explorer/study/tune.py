@@ -139,6 +139,36 @@ def instances(config: TuneConfig, key: str, scene: scene_lib.SceneConfig,
                    instances_lib.keys(insts))
 
 
+def check_dims(config: TuneConfig, train_g, held_g) -> int:
+  """The planner's vector size of a tuning run: 3 where its mazes are 3-D (issue 29), else 2.
+
+  A 3-D maze is tuned by the gradient-free estimators only ("zeroth", "es": the exact planner
+  on 3-vectors); the pathwise gradient ("grad", "blend") runs the relaxed planner and the soft
+  metrics of ``loop.differentiable``, which are planar.
+
+  Raises:
+    UserError: planar and 3-D mazes in one run (one compiled program has one vector size),
+      or a pathwise estimator on a 3-D maze: one line naming the file and the field.
+  """
+  dims = {(key, spec): getattr(g, "dim", 2)
+          for key, gs in (("train", train_g), ("heldout", held_g)) for spec, g in gs}
+  three = [(k, s) for (k, s), d in dims.items() if d == 3]
+  if not three:
+    return 2
+  key, spec = three[0]
+  flat = [(k, s) for (k, s), d in dims.items() if d != 3]
+  if flat:
+    raise config_lib.error(config.source, f"{flat[0][0]}.mazes",
+                           f"{flat[0][1]} is planar and {key}.mazes' {spec} is 3-D: one "
+                           "tuning run has one planner vector size")
+  if config.estimator in ("grad", "blend"):
+    raise config_lib.error(config.source, "estimator",
+                           f"{config.estimator!r} (the pathwise gradient) is planar (the relaxed "
+                           f"planner and soft metrics of loop/differentiable.py), and "
+                           f"{key}.mazes' {spec} is 3-D: use \"zeroth\" or \"es\"")
+  return 3
+
+
 # ----------------------------------------------------------------------------- programs
 
 
@@ -241,11 +271,13 @@ class Tuner:
     self.config = config
     train_g, held_g = geometries(config, "train"), geometries(config, "heldout")
     geoms = [g for _, g in train_g + held_g]
-    walls = max([n_walls] + [len(g.walls) for g in geoms])
+    self.dim = check_dims(config, train_g, held_g)
+    walls = max([n_walls] + [len(g.slabs) if self.dim == 3 else len(g.walls) for g in geoms])
     self.scene = scene_lib.SceneConfig(
         robot=config.robot, n_walls=8 * -(-walls // 8),
         n_clutter=max(len(g.clutter) for g in geoms),
-        floor=dict(config.world).get("floor_gap") is not None)  # fields.TABLE: floor_gap
+        floor=dict(config.world).get("floor_gap") is not None,  # fields.TABLE: floor_gap
+        **({"wall_geom": "box"} if self.dim == 3 else {}))  # 3-D slabs are boxes (scene3d)
     self.cfg = rollout_lib.RolloutConfig(scene=self.scene, duration=config.duration,
                                          backend=config.backend)
     self.train = instances(config, "train", self.scene, train_g)
