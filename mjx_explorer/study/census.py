@@ -5,7 +5,8 @@ seed) with its parameters (stiffness profile, ``noise_std``) and planner variant
 robust), and its own time limit (``instances.time_limit``: three times the optimal
 completion time, at least 30 s). ``classify`` names the failure of a case from its trace
 (every ``trace_every``-th control step: position, force estimate, FSM mode) and metrics;
-``scripts/census.py`` runs the cases.
+``study/census_run.py`` runs the cases (its command line: ``viz/census.py``, entry point
+``scripts/census.py``).
 """
 
 from __future__ import annotations
