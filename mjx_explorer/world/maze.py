@@ -215,6 +215,29 @@ def _versioned(data: dict, source: str) -> Any:
   return parse({k: v for k, v in data.items() if k != "format"}, source)
 
 
+def _header(data: dict, source: str, dims: int) -> tuple[tuple[float, ...], float, float, list]:
+  """The centre line's start and options, as the planar (``dims`` 2) and the 3-D format
+  (3, ``maze3d.parse``) both write them: ``origin`` ([x, y] or [x, y, z], m), ``heading``
+  (deg, within one turn), ``arc_step`` (deg in (0, 90], default 15) and the ``segments``
+  array (a non-empty list, its items unparsed). Raises ``MazeError`` naming the field."""
+  _check("origin" in data, source, "origin", "missing")
+  xy = data["origin"]
+  what = "[x, y] in m" if dims == 2 else "[x, y, z] in m (a 3-D maze)"
+  _check(isinstance(xy, list) and len(xy) == dims, source, "origin", f"must be {what}, got {xy!r}")
+  origin = tuple(_num({"v": v}, "v", source, "origin") for v in xy)
+  heading = _num(data, "heading", source, "heading")
+  _check(abs(heading) <= limits.MAX_HEADING_TURNS, source, "heading",
+         f"must be in [-{limits.MAX_HEADING_TURNS:g}, {limits.MAX_HEADING_TURNS:g}] deg (one "
+         f"turn), got {heading:g}")
+  arc_step = _num(data, "arc_step", source, "arc_step", 15.0)
+  _check(0 < arc_step <= 90, source, "arc_step", f"must be in (0, 90], got {arc_step:g}")
+  items = data.get("segments")
+  _check(items is not None, source, "segments", "missing")
+  _check(isinstance(items, list) and len(items) > 0, source, "segments",
+         "must be a non-empty array")
+  return origin, heading, arc_step, items
+
+
 def parse(data: dict, source: str) -> Maze:
   """A validated ``Maze`` from a parsed TOML table; raises ``MazeError`` naming source, field.
 
@@ -233,22 +256,8 @@ def parse(data: dict, source: str) -> Maze:
   _check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
   field, problem = limits.wall_problem(t, h) or ("", None)
   _check(problem is None, source, field, problem or "")
-  _check("origin" in data, source, "origin", "missing")
-  xy = data["origin"]
-  _check(isinstance(xy, list) and len(xy) == 2, source, "origin",
-         f"must be [x, y] in m, got {xy!r}")
-  origin = tuple(_num({"v": v}, "v", source, "origin") for v in xy)
-  heading = _num(data, "heading", source, "heading")
-  _check(abs(heading) <= limits.MAX_HEADING_TURNS, source, "heading",
-         f"must be in [-{limits.MAX_HEADING_TURNS:g}, {limits.MAX_HEADING_TURNS:g}] deg (one "
-         f"turn), got {heading:g}")
+  origin, heading, arc_step, items = _header(data, source, 2)
   floor_z = _num(data, "floor_z", source, "floor_z", 0.10)
-  arc_step = _num(data, "arc_step", source, "arc_step", 15.0)
-  _check(0 < arc_step <= 90, source, "arc_step", f"must be in (0, 90], got {arc_step:g}")
-  items = data.get("segments")
-  _check(items is not None, source, "segments", "missing")
-  _check(isinstance(items, list) and len(items) > 0, source, "segments",
-         "must be a non-empty array")
   segs = tuple(_segment(item, i, source, w, t) for i, item in enumerate(items))
   for i, s in enumerate(segs):
     inner = 0 < i < len(segs) - 1 and "corner" not in (segs[i - 1].kind, segs[i + 1].kind)

@@ -220,21 +220,7 @@ def parse(data: dict, source: str) -> Maze3:
          limits.channel_height_problem(h))
   field, problem = limits.wall_problem(t, limits.MIN_WALL_HEIGHT) or ("", None)
   _check(problem is None, source, field, problem or "")
-  _check("origin" in data, source, "origin", "missing")
-  xyz = data["origin"]
-  _check(isinstance(xyz, list) and len(xyz) == 3, source, "origin",
-         f"must be [x, y, z] in m (a 3-D maze), got {xyz!r}")
-  origin = tuple(_num({"v": v}, "v", source, "origin") for v in xyz)
-  heading = _num(data, "heading", source, "heading")
-  _check(abs(heading) <= limits.MAX_HEADING_TURNS, source, "heading",
-         f"must be in [-{limits.MAX_HEADING_TURNS:g}, {limits.MAX_HEADING_TURNS:g}] deg (one "
-         f"turn), got {heading:g}")
-  arc_step = _num(data, "arc_step", source, "arc_step", 15.0)
-  _check(0 < arc_step <= 90, source, "arc_step", f"must be in (0, 90], got {arc_step:g}")
-  items = data.get("segments")
-  _check(items is not None, source, "segments", "missing")
-  _check(isinstance(items, list) and len(items) > 0, source, "segments",
-         "must be a non-empty array")
+  origin, heading, arc_step, items = maze_lib._header(data, source, 3)
   segs = tuple(_segment(item, i, source, w, h, t) for i, item in enumerate(items))
   _check(segs[0].kind == "line" and segs[0].rise == 0.0, source, "segments[0]",
          "must be a level line (the peg starts on it)")

@@ -501,6 +501,27 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
       geom_aabb[g, 3:] = [radius, radius, half + radius]
       c, s = math.cos(yaw / 2), math.sin(yaw / 2)
       geom_quat[g] = window_lib.quat_mul(np.array([c, 0, 0, s]), mc.geom_quat[g])
+  screws = screw_fields(config, geometry) if config.n_clutter else {}
+  return World(
+      geom_pos=geom_pos, geom_quat=geom_quat, geom_size=geom_size, geom_rbound=geom_rbound,
+      geom_aabb=geom_aabb, **fields, **screws, body_pos=body_pos,
+      **start_state(config, mc, x0),
+      x0=x0, heading=heading, exit=np.asarray(geometry.exit, float),
+      exit_dir=np.asarray(geometry.exit_dir, float),
+      exit_halfwidth=np.asarray(geometry.exit_halfwidth, float),
+      length=np.asarray(geometry.length, float), z_des=np.asarray(z_des, float),
+      walls=maze_walls)
+
+
+def start_state(config: SceneConfig, mc: mujoco.MjModel, x0: np.ndarray) -> dict[str, np.ndarray]:
+  """The robot at rest with its tool centre point at ``x0`` (3,), m, as ``World`` fields.
+
+  The Panda's joints from the IK (``solve_ik``: the peg vertical, the null-space target
+  ``q_null`` its solution), the floating peg's slide joints at ``x0`` (``q_null`` unused,
+  zeros); then forward kinematics: ``ctrl0`` the gravity torques ``qfrc_bias`` clipped to
+  the robot's torque limits (the first command) and ``rot_des`` the tool's rotation there
+  (the orientation set-point of Eq. 1). Planar and 3-D worlds (``scene3d``) share it.
+  """
   dc = mujoco.MjData(mc)
   spec = robot_lib.get(config.robot)
   if spec.kind == "panda":
@@ -512,17 +533,8 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
     q_null = np.zeros(3)
   mujoco.mj_forward(mc, dc)
   ctrl0 = np.clip(dc.qfrc_bias[:spec.n_dof], -np.array(spec.tau_max), np.array(spec.tau_max))
-  screws = screw_fields(config, geometry) if config.n_clutter else {}
-  return World(
-      geom_pos=geom_pos, geom_quat=geom_quat, geom_size=geom_size, geom_rbound=geom_rbound,
-      geom_aabb=geom_aabb, **fields, **screws, body_pos=body_pos,
-      qpos0=dc.qpos.copy(), ctrl0=ctrl0, q_null=np.asarray(q_null, float),
-      x0=x0, heading=heading, exit=np.asarray(geometry.exit, float),
-      exit_dir=np.asarray(geometry.exit_dir, float),
-      exit_halfwidth=np.asarray(geometry.exit_halfwidth, float),
-      length=np.asarray(geometry.length, float),
-      rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy(), z_des=np.asarray(z_des, float),
-      walls=maze_walls)
+  return {"qpos0": dc.qpos.copy(), "ctrl0": ctrl0, "q_null": np.asarray(q_null, float),
+          "rot_des": dc.site_xmat[ids(config).tcp_site].reshape(3, 3).copy()}
 
 
 def c_model(config: SceneConfig, world: World) -> mujoco.MjModel:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from mjx_explorer.world import maze3d
@@ -69,25 +68,13 @@ def make_world(config: scene_lib.SceneConfig, geometry: maze3d.Geometry3, latera
   w = list(idx.wall_geoms)
   geom_pos[w], geom_quat[w], geom_size[w] = walls["pos"], walls["quat"], walls["size"]
   geom_rbound[w], geom_aabb[w] = walls["rbound"], walls["aabb"]
-  dc = mujoco.MjData(mc)
-  spec = scene_lib.robot_lib.get(config.robot)
-  if spec.kind == "panda":
-    q = scene_lib.solve_ik(config, x0)
-    dc.qpos[:7] = q
-    q_null = q
-  else:
-    dc.qpos[:3] = x0
-    q_null = np.zeros(3)
-  mujoco.mj_forward(mc, dc)
-  ctrl0 = np.clip(dc.qfrc_bias[:spec.n_dof], -np.array(spec.tau_max), np.array(spec.tau_max))
   screws = scene_lib.screw_fields(config, geometry) if config.n_clutter else {}
   return scene_lib.World(
       geom_pos=geom_pos, geom_quat=geom_quat, geom_size=geom_size, geom_rbound=geom_rbound,
       geom_aabb=geom_aabb, **fields, **screws, body_pos=mc.body_pos.copy(),
-      qpos0=dc.qpos.copy(), ctrl0=ctrl0, q_null=np.asarray(q_null, float),
+      **scene_lib.start_state(config, mc, x0),
       x0=x0, heading=heading, exit=np.asarray(geometry.exit, float),
       exit_dir=np.asarray(geometry.exit_dir, float),
       exit_halfwidth=np.asarray(geometry.exit_halfwidth, float),
-      length=np.asarray(geometry.length, float),
-      rot_des=dc.site_xmat[idx.tcp_site].reshape(3, 3).copy(), z_des=np.asarray(x0[2], float),
+      length=np.asarray(geometry.length, float), z_des=np.asarray(x0[2], float),
       walls=None)
