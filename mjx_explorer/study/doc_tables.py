@@ -520,6 +520,8 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "fidelity-validation": _fidelity("validation_table"),
     "fidelity-clutter": _fidelity("clutter_table"),
     "mazes3d-runs": _mazes3d("runs_table"),
+    "mazes3d-sweep": _mazes3d("sweep_table"),
+    "mazes3d-aborts": _mazes3d("aborts_table"),
     "tune-compare": _tune_compare("compare_kind"),
     "tune-gradient-quality": _tune_compare("quality_kind"),
 }
