@@ -29,6 +29,7 @@ EXPECTED = {
                             "success_grid.png", "distributions_k_min.png",
                             "success_marginals.png"],
     "04_tuning": [],  # depends on whether mjx_explorer.study.tune is usable: checked below
+    "mazes_3d": ["trajectory_3d.png"],  # issue 29: one short rollout in the 3-D shaft
 }
 
 
@@ -71,7 +72,9 @@ def test_committed_notebooks_have_no_outputs():
 # budget on 2 cores); the quickstart runs by default. Their building blocks are tested on
 # their own (test_viz_paper, test_sweep, test_viz_study, test_tune);
 # `python -m pytest -m slow tests/test_notebooks.py` runs them.
-SLOW_NOTEBOOKS = ("02_paper_reproduction", "03_robustness_sweep", "04_tuning")
+# mazes_3d (about 1 min: one 3-D rollout's compile) is slow too; its parts: test_maze3d (the
+# maze and its slabs), test_rollout3d (the closed loop) and the 3-D plot (test_maze3d).
+SLOW_NOTEBOOKS = ("02_paper_reproduction", "03_robustness_sweep", "04_tuning", "mazes_3d")
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_NOTEBOOKS
