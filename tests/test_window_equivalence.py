@@ -1,15 +1,11 @@
-"""The equivalence sweep's verdict (scripts/window_equivalence.py) on hand-made tables: the
-window is held to the full scene's own 1 um sensitivity, and overflows always fail."""
-
-import importlib.util
-from pathlib import Path
+"""The equivalence sweep's verdict (study/equivalence.py; scripts/window_equivalence.py and
+backend_equivalence.py are its entry points) on hand-made tables: the window is held to the
+full scene's own 1 um sensitivity, and overflows always fail."""
 
 import numpy as np
+import pytest
 
-_PATH = Path(__file__).resolve().parents[1] / "scripts" / "window_equivalence.py"
-_spec = importlib.util.spec_from_file_location("window_equivalence", _PATH)
-weq = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(weq)
+from mjx_explorer.study import equivalence as weq
 
 
 def _table(outcomes, ct, overflow=0):
@@ -50,3 +46,29 @@ def test_metrics_beyond_the_shifts_and_the_tolerance_fail_and_overflows_fail():
   assert cmp["max_diff"]["window"]["ct"] == 1.0 and not weq.within(cmp, "ct")
   assert not weq.passed(cmp)
   assert not weq.passed(_cmp(FULL, *shifts, overflow=1))
+
+
+def test_the_backend_study_compares_c_as_the_variant_of_mjx():
+  full = _cmp(["success", "success", "success", "success"], FULL, FULL)
+  tables = {"mjx": _table(FULL, [10.0, 20.0, 5.0, 8.0]),
+            "c": _table(["success"] * 4, [10.0, 20.0, 5.0, 8.0]),
+            "shift+": _table(FULL, [10.0, 20.5, 5.0, 8.0]),
+            "shift-": _table(FULL, [10.0, 19.8, 5.0, 8.0])}
+  assert weq.backend_compare(tables) == full
+  assert not weq.passed(full)  # C changed an outcome that no shift changed
+
+
+@pytest.mark.parametrize("main, argv, flag", [
+    (weq.window_main, ["x.toml", "--window", "0"], "--window"),
+    (weq.window_main, ["x.toml", "--shift", "um"], "--shift"),
+    (weq.window_main, ["missing.toml"], "missing.toml"),
+    (weq.backend_main, ["missing.toml", "--out", "/nonexistent/x"], "missing.toml"),
+])
+def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
+  try:
+    code = main(argv)
+  except SystemExit as err:
+    code = err.code
+  assert code == 2
+  lines = capsys.readouterr().err.strip().splitlines()
+  assert len(lines) == 1 and flag in lines[0], lines

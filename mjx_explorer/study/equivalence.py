@@ -1,0 +1,258 @@
+"""Equivalence sweeps: one sweep config run as a reference and as a variant (the wall
+window, ``scripts/window_equivalence.py``; the C backend, ``scripts/backend_equivalence.py``),
+compared instance by instance against the reference's own sensitivity to a 1 um shift of
+every start.
+
+  python scripts/window_equivalence.py examples/window_equivalence_cpu.toml --out runs/weq
+
+Runs the config four times, each an ordinary sweep folder (an interrupted run resumes):
+``full`` (window 0), ``window`` (K slots), and ``shift+`` / ``shift-``, the full scene with
+every start moved across the channel by +-``--shift`` (1 um: every lateral offset moves by
+the same amount, since the sweep draws lateral = lo + u (hi - lo) and both ends move).
+
+Why the shifts: with K below the maze's wall count the solver's sums run over fewer contact
+rows, so the two scenes differ by float rounding (with K at least the wall count they are
+the same model, bit-identical over the first seconds: tests/test_window.py). Where the peg
+grazes a wall at |dist| ~ 1e-8 m, such rounding switches a contact on or off, and the
+planner's thresholds can turn that into another outcome: the same happens to the full
+scene under a 1 um shift. An instance whose full-scene outcome changes under either shift
+is *rounding-sensitive*; the window is held to a smaller perturbation than a 1 um shift.
+
+Pass (exit 0): no refresh overflowed; the window changes no more outcomes than either 1 um
+shift does; and over the instances every run completes that are not rounding-sensitive, no
+metric differs from the full scene by more than under the shifts (or the tolerances of
+``tests/test_window.py``, whichever is larger). The instances the window changes that no
+shift changed are listed. Writes OUT/equivalence.md.
+
+The C backend's study (issue 25) runs ``mjx`` (backend "mjx"), ``c`` (backend "c") and
+``shift+`` / ``shift-`` (MJX with every start moved by +-``--shift``). MuJoCo C integrates
+in float64 and MJX in float32, so the two differ by rounding from the first step; it passes
+by the same criterion (``passed``), with MJX as the reference and C as the variant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from mjx_explorer.config import UserError
+from mjx_explorer.study import configs, entry, results, sweep
+
+TOLERANCE = {"ct": 0.05, "ed": 0.005, "f_avg": 0.3, "dx_max": 0.003}
+"""Largest accepted |full - windowed| per metric (s, m, N, m), over robust instances."""
+
+RUNS = ("full", "window", "shift+", "shift-")
+"""The window study's four sweep folders."""
+
+
+def _sorted(table: dict) -> dict:
+  order = np.argsort(table["index"])
+  return {k: v[order] for k, v in table.items()}
+
+
+def compare(tables: dict[str, dict]) -> dict:
+  """Per-instance comparison of the four runs' results tables (``results.read_table``)."""
+  t = {k: _sorted(v) for k, v in tables.items()}
+  f = t["full"]
+  for k, v in t.items():
+    assert np.array_equal(f["index"], v["index"]), f"{k}: the folders hold other instances"
+  sensitive = (f["outcome"] != t["shift+"]["outcome"]) | (f["outcome"] != t["shift-"]["outcome"])
+  differs = f["outcome"] != t["window"]["outcome"]
+  complete = np.all([v["outcome"] == "success" for v in t.values()], axis=0) & ~sensitive
+
+  def diffs(other: str) -> dict[str, float]:
+    return {m: float(np.max(np.abs(f[m][complete] - t[other][m][complete]), initial=0.0))
+            for m in TOLERANCE}
+
+  return {"n": int(len(f["index"])),
+          "sensitive": [int(i) for i in f["index"][sensitive]],
+          "window_differs": [int(i) for i in f["index"][differs]],
+          "robust_differs": [int(i) for i in f["index"][differs & ~sensitive]],
+          "shift_counts": [int(np.sum(f["outcome"] != t[k]["outcome"]))
+                           for k in ("shift+", "shift-")],
+          "complete": int(complete.sum()),
+          "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
+          "overflow": int(np.nansum(t["window"]["window_overflow"])),
+          "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
+
+
+def within(cmp: dict, metric: str) -> bool:
+  """The window moved ``metric`` no further than either shift did, or than its tolerance."""
+  d = cmp["max_diff"]
+  return d["window"][metric] <= max(d["shift+"][metric], d["shift-"][metric], TOLERANCE[metric])
+
+
+def passed(cmp: dict) -> bool:
+  """0 overflows, and the window changes no more outcomes than the gentler 1 um shift, and
+  moves no metric further than the shifts do (over the robust instances all complete)."""
+  return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
+          and all(within(cmp, m) for m in TOLERANCE))
+
+
+def metric_rows(cmp: dict) -> str:
+  """The report's table rows: per metric, the variant's largest difference, the shifts',
+  the tolerance and whether the variant stays within them (also the C backend's report)."""
+  d = cmp["max_diff"]
+  return "\n".join(
+      f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
+      f"{TOLERANCE[m]:g} | {'ok' if within(cmp, m) else 'EXCEEDED'} |"
+      for m in TOLERANCE)
+
+
+def window_report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dict) -> str:
+  rows = metric_rows(cmp)
+  return (
+      f"# Window equivalence: {cfg.source}\n\n"
+      f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), full scene against "
+      f"a {k}-slot window refreshed every {every} steps, and the full scene with every start "
+      f"shifted by +-{shift * 1e6:g} um. Outcomes of the full scene: {cmp['outcomes']}.\n\n"
+      f"- Window overflows: {cmp['overflow']}.\n"
+      f"- Rounding-sensitive instances (the full scene's outcome changes under a shift): "
+      f"{len(cmp['sensitive'])} {cmp['sensitive'] or ''}.\n"
+      f"- The window's outcome differs on {len(cmp['window_differs'])} instances "
+      f"{cmp['window_differs'] or ''}; on instances that are not rounding-sensitive: "
+      f"{len(cmp['robust_differs'])} {cmp['robust_differs'] or ''}.\n"
+      f"- Outcomes changed by the window: {len(cmp['window_differs'])} of {cmp['n']}; by "
+      f"the +1 um shift: {cmp['shift_counts'][0]}; by the -1 um shift: "
+      f"{cmp['shift_counts'][1]}.\n"
+      f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows, no more outcomes changed "
+      "than by either shift, no metric moved further than by the shifts or the tolerance).\n"
+      f"- Wall time (compile included): " +
+      ", ".join(f"{r} {seconds[r]:.0f} s" for r in RUNS) + ".\n\n"
+      f"Largest difference from the full scene over the {cmp['complete']} robust instances "
+      "every run completes:\n\n"
+      "| metric | window | 1 um shift | tolerance | window within shift or tolerance |\n"
+      "|---|---:|---:|---:|---|\n"
+      + rows + "\n")
+
+
+BACKEND_RUNS = ("mjx", "c", "shift+", "shift-")
+"""The C backend study's four sweep folders."""
+
+
+def backend_compare(tables: dict) -> dict:
+  """``window_equivalence.compare`` with MJX as its reference and C as its variant."""
+  return compare({"full": tables["mjx"], "window": tables["c"],
+                      "shift+": tables["shift+"], "shift-": tables["shift-"]})
+
+
+def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) -> str:
+  rows = metric_rows(cmp)
+  return (
+      f"# C backend equivalence: {cfg.source}\n\n"
+      f"`{command}`\n\n"
+      f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), MJX against the C "
+      f"backend (MuJoCo C physics, the same JAX controller and planner), and MJX with every "
+      f"start shifted by +-{shift * 1e6:g} um. Outcomes on MJX: {cmp['outcomes']}.\n\n"
+      f"- Rounding-sensitive instances (MJX's outcome changes under a shift): "
+      f"{len(cmp['sensitive'])} {cmp['sensitive'] or ''}.\n"
+      f"- The C backend's outcome differs on {len(cmp['window_differs'])} instances "
+      f"{cmp['window_differs'] or ''}; on instances that are not rounding-sensitive: "
+      f"{len(cmp['robust_differs'])} {cmp['robust_differs'] or ''}.\n"
+      f"- Outcomes changed by the C backend: {len(cmp['window_differs'])} of {cmp['n']}; by "
+      f"the +1 um shift: {cmp['shift_counts'][0]}; by the -1 um shift: "
+      f"{cmp['shift_counts'][1]}.\n"
+      f"- **{'PASS' if passed(cmp) else 'FAIL'}** (no more outcomes changed than by "
+      "either shift, no metric moved further than by the shifts or the tolerance).\n"
+      f"- Wall time (compile included): " +
+      ", ".join(f"{r} {seconds[r]:.0f} s" for r in BACKEND_RUNS if r in seconds) + ".\n\n"
+      f"Largest difference from MJX over the {cmp['complete']} robust instances every run "
+      "completes:\n\n"
+      "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |\n"
+      "|---|---:|---:|---:|---|\n"
+      + rows + "\n")
+
+
+def run_variants(variants: dict, runs: Sequence[str], out: Path, instances: int) -> dict:
+  """Each variant config as an ordinary sweep folder ``out/<label>`` (an interrupted one
+  resumes); returns the wall time of each, s (compile included)."""
+  seconds = {}
+  for label in runs:
+    t0 = time.time()
+    print(f"{label}: {instances} instances", flush=True)
+    sweep.run(variants[label], out / label, quiet=True)
+    seconds[label] = time.time() - t0
+    print(f"  {seconds[label]:.0f} s", flush=True)
+  return seconds
+
+
+def shifted(base, shift: float, **fields) -> dict:
+  """The two start-shifted full-scene variants of ``base`` (every lateral offset +-shift)."""
+  lo, hi = base.lateral
+  return {"shift+": dataclasses.replace(base, window=0, lateral=(lo + shift, hi + shift), **fields),
+          "shift-": dataclasses.replace(base, window=0, lateral=(lo - shift, hi - shift), **fields)}
+
+
+def cmd_window(args) -> int:
+  if args.window < 1 or args.window_every < 1:
+    flag = "--window" if args.window < 1 else "--window-every"
+    raise UserError(f"{flag}: give a positive count")
+  base = configs.load_sweep(args.config)
+  out = Path(args.out)
+  variants = {
+      "full": dataclasses.replace(base, window=0),
+      "window": dataclasses.replace(base, window=args.window, window_every=args.window_every),
+      **shifted(base, args.shift),
+  }
+  seconds = run_variants(variants, RUNS, out, base.instances)
+  cmp = compare({r: results.read_table(out / r / "results.csv") for r in RUNS})
+  text = window_report(base, args.window, args.window_every, args.shift, cmp, seconds)
+  (out / "equivalence.md").write_text(text)
+  print(text)
+  return 0 if passed(cmp) else 1
+
+
+def cmd_backend(args) -> int:
+  base = configs.load_sweep(args.config)
+  out = Path(args.out)
+  variants = {
+      "mjx": dataclasses.replace(base, window=0, backend="mjx"),
+      "c": dataclasses.replace(base, window=0, backend="c"),
+      **shifted(base, args.shift, backend="mjx"),
+  }
+  seconds = run_variants(variants, BACKEND_RUNS, out, base.instances)
+  cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in BACKEND_RUNS})
+  text = backend_report(base, args.shift, cmp, seconds, args.command)
+  (out / "equivalence.md").write_text(text)
+  print(text)
+  return 0 if passed(cmp) else 1
+
+
+def window_parser(prog: str = "window_equivalence.py") -> entry.Parser:
+  """The flags of ``scripts/window_equivalence.py``."""
+  p = entry.parser(prog, "The wall window's equivalence sweep: the full scene against a "
+                         "K-slot window, held to the full scene's own 1 um sensitivity.")
+  p.add_argument("config")
+  p.add_argument("--out", default="runs/window_equivalence")
+  p.add_argument("--window", type=int, default=8)
+  p.add_argument("--window-every", type=int, default=20)
+  p.add_argument("--shift", type=float, default=1e-6, help="start shift of the floor runs, m")
+  p.set_defaults(func=cmd_window)
+  return p
+
+
+def backend_parser(prog: str = "backend_equivalence.py") -> entry.Parser:
+  """The flags of ``scripts/backend_equivalence.py``."""
+  p = entry.parser(prog, "The C backend's equivalence sweep (issue 25): MJX against MuJoCo C, "
+                         "held to MJX's own 1 um sensitivity.")
+  p.add_argument("config")
+  p.add_argument("--out", default="runs/backend_equivalence")
+  p.add_argument("--shift", type=float, default=1e-6, help="start shift of the MJX runs, m")
+  p.set_defaults(func=cmd_backend)
+  return p
+
+
+def window_main(argv: Sequence[str] | None = None, prog: str = "window_equivalence.py") -> int:
+  return entry.main(window_parser(prog), argv)
+
+
+def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equivalence.py") -> int:
+  argv = list(sys.argv[1:] if argv is None else argv)
+  ap = backend_parser(prog)
+  ap.set_defaults(command=f"python scripts/backend_equivalence.py {' '.join(argv)}")
+  return entry.main(ap, argv)
