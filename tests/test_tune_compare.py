@@ -119,3 +119,31 @@ def test_tuning_md_holds_the_comparison_tables_as_their_data_give():
     written = doc_tables.read_written(metas[kind], ROOT)
     assert written is not None and written in mine
     assert written == doc_tables.render(metas[kind], ROOT)
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["run", "examples/tune_compare_cpu.toml", "--methods", "bogus", "--out", "x"], "--methods"),
+    (["run", "examples/tune_compare_cpu.toml"], "--out"),
+    (["render", "no/such/folder"], "meta.json"),
+    (["heldout", "examples/tune_compare_cpu.toml", "--out", "no/such/folder"], "meta.json"),
+])
+def test_the_command_line_refuses_bad_input_in_one_line(argv, flag, capsys):
+  from mjx_explorer.study import tune_compare_run
+  try:
+    code = tune_compare_run.main(argv)
+  except SystemExit as err:
+    code = err.code
+  assert code == 2
+  lines = capsys.readouterr().err.strip().splitlines()
+  assert len(lines) == 1 and flag in lines[0], lines
+
+
+def test_render_prints_the_tables_of_the_committed_comparison(capsys):
+  from mjx_explorer.study import doc_tables
+  from mjx_explorer.study import tune_compare_run
+  root = Path(__file__).resolve().parents[1] / "docs" / "tuning" / "compare_cpu"
+  assert tune_compare_run.main(["render", str(root)]) == 0
+  out = capsys.readouterr().out
+  runs = doc_tables.read_csv(root / "runs.csv.gz")
+  held = doc_tables.read_csv(root / "heldout.csv.gz")
+  assert tc.compare_table(runs, held) in out and "| paper's values |" in out
