@@ -11,38 +11,14 @@ listed by it, largest first.
 
   python scripts/sensitivity.py [--results runs/sensitivity_cpu/results.csv] \
       [--config examples/sensitivity_cpu.toml] [--table docs/calibration/sensitivity.md]
+
+The entry point of ``mjx_explorer.study.calibration_tables.sensitivity_main``.
 """
 
-from __future__ import annotations
-
-import argparse
 import sys
-from pathlib import Path
 
-
-import mjx_explorer  # noqa: F401
-from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import effects
-from mjx_explorer.study import sweep
-
-factors, profile_mask, cell, table, markdown = (
-    effects.factors, effects.profile_mask, effects.cell, effects.table, effects.markdown)
-
-
-def main(argv=None) -> int:
-  ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-  ap.add_argument("--config", default="examples/sensitivity_cpu.toml")
-  ap.add_argument("--results", default="runs/sensitivity_cpu/results.csv")
-  ap.add_argument("--table", default="docs/calibration/sensitivity.md")
-  args = ap.parse_args(argv)
-  config = sweep.load_config(args.config)
-  rows = results_lib.read_table(Path(args.results))
-  text = markdown(rows, table(rows, factors(config)))
-  Path(args.table).parent.mkdir(parents=True, exist_ok=True)
-  Path(args.table).write_text(text, encoding="utf-8")
-  print(text)
-  return 0
-
+import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
+from mjx_explorer.study import calibration_tables
 
 if __name__ == "__main__":
-  sys.exit(main())
+  sys.exit(calibration_tables.sensitivity_main(sys.argv[1:], prog="scripts/sensitivity.py"))

@@ -6,28 +6,14 @@ the successes, F_avg; beside the paper's outcome (docs/FACTS.md).
 
   python scripts/validation_table.py nominal=runs/validate_nominal/results.csv \
       candidate3=runs/validate_candidate3/results.csv
+
+The entry point of ``mjx_explorer.study.calibration_tables.validation_main``.
 """
 
-from __future__ import annotations
-
 import sys
-from pathlib import Path
 
-import mjx_explorer  # noqa: F401
-from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import validation
-
-rows_of, PAPER = validation.rows_of, validation.PAPER
-
-
-def main(argv: list[str]) -> int:
-  lines = list(validation.HEADER)
-  for arg in argv:
-    label, path = arg.split("=", 1)
-    lines += rows_of(label, results_lib.read_table(Path(path)))
-  print("\n".join(lines))
-  return 0
-
+import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
+from mjx_explorer.study import calibration_tables
 
 if __name__ == "__main__":
-  sys.exit(main(sys.argv[1:]))
+  sys.exit(calibration_tables.validation_main(sys.argv[1:], prog="scripts/validation_table.py"))
