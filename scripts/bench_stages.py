@@ -59,13 +59,19 @@ def _inputs(cfg, m, world, params, slot):
   from mjx_explorer.loop import stages as stages_lib  # noqa: PLC0415
   from mjx_explorer.world import robot as robot_lib  # noqa: PLC0415
   from mjx_explorer.world import scene as scene_lib  # noqa: PLC0415
+  slot, shared = slot
   return stages_lib.Inputs(cfg=cfg, spec=robot_lib.get(cfg.scene.robot),
                            ids=scene_lib.ids(cfg.scene), m=scene_lib.with_world(m, world),
-                           world=world, params=params, slot=slot)
+                           world=world, params=params, slot=slot, lockstep=shared)
 
 
-def _slot(s):
-  return s.prev.planner.count[0] % s.prev.planner.history.shape[1]
+def _slot(cfg, params, s):
+  """(ring-buffer slot, ``stages.Lockstep``) of a batched Step, as ``rollout.advance``
+  makes them outside ``vmap``."""
+  from mjx_explorer.loop import rollout  # noqa: PLC0415
+  planner = s.prev.planner
+  return (planner.count[0] % planner.history.shape[1],
+          rollout.lockstep(cfg, params, planner))
 
 
 def stage_inputs(cfg, m, worlds, params, state) -> list:
@@ -76,7 +82,7 @@ def stage_inputs(cfg, m, worlds, params, state) -> list:
 
   def all_steps(worlds, params, state):
     s = stages_lib.begin(state)
-    slot = _slot(s)
+    slot = _slot(cfg, params, s)
 
     def one(w, s):
       inp = _inputs(cfg, m, w, params, slot)
@@ -105,7 +111,7 @@ def alone_program(cfg, m, i: int):
   st = cfg.stages.sequence[i]
 
   def run(worlds, params, s):
-    slot = _slot(s)
+    slot = _slot(cfg, params, s)
 
     def one(w, s):
       out = st.fn(s, _inputs(cfg, m, w, params, slot))
@@ -121,7 +127,7 @@ def looped_program(cfg, m, i: int, steps: int):
 
   def run(worlds, params, s):
     def body(s, _):
-      slot = _slot(s)
+      slot = _slot(cfg, params, s)
       return jax.vmap(lambda w, s: st.fn(s, _inputs(cfg, m, w, params, slot)))(worlds, s), None
     return jax.lax.scan(body, s, None, length=steps)[0]
   return jax.jit(run)
@@ -157,7 +163,7 @@ def measure(args: argparse.Namespace) -> dict:
       compiled = alone_program(cfg, sc.model, i).lower(worlds, sc.params, inputs[i]).compile()
       cost = bench_measure.xla_cost(compiled)
       alone.append({"config": name, "stage": st.name, "xla_cost": cost})
-      if name == "shipped" or args.time_general:
+      if (name == "shipped" or args.time_general) and not args.bytes_only:
         programs.append((looped_program(cfg, sc.model, i, sc.steps),
                          (worlds, sc.params, inputs[i])))
         labels.append(f"{name}/{st.name}")
@@ -172,15 +178,22 @@ def measure(args: argparse.Namespace) -> dict:
       continue
     compiled = jax.jit(fn, donate_argnums=len(pargs) - 1).lower(*pargs).compile()
     donated[label] = bench_measure.xla_cost(compiled)
-  results = bench_measure.measure(programs, args.batch * sc.steps, args.repeats)
   timed = {}
-  for label, r in zip(labels, results):
-    del r["out"]
-    timed[label] = {k: r[k] for k in ("compile_s", "cpu_s", "times_s", "xla_cost")}
+  if args.bytes_only:  # XLA's cost model only: exact on a busy machine, no timing
+    for label, (prog, pargs) in zip(labels, programs):
+      timed[label] = {"compile_s": None, "cpu_s": [], "times_s": [],
+                      "xla_cost": bench_measure.xla_cost(prog.lower(*pargs).compile())}
+  else:
+    results = bench_measure.measure(programs, args.batch * sc.steps, args.repeats)
+    for label, r in zip(labels, results):
+      del r["out"]
+      timed[label] = {k: r[k] for k in ("compile_s", "cpu_s", "times_s", "xla_cost")}
   env = bench_report.environment()
-  env["load"] = bench_report.load_summary(False)
+  env["load"] = ("not measured (--bytes-only: XLA's cost model, no timing)" if args.bytes_only
+                 else bench_report.load_summary(False))
   return {"robot": args.robot, "wall_geom": args.wall_geom, "n_walls": sc.scene.n_walls,
-          "batch": args.batch, "steps": sc.steps, "repeats": args.repeats,
+          "batch": args.batch, "steps": sc.steps,
+          "repeats": 0 if args.bytes_only else args.repeats,
           "unused": {k: sorted(c.stages.unused) for k, c in cfgs.items()},
           "whole": {k: timed[k] for k, _ in WHOLE}, "whole_donated": donated, "alone": alone,
           "looped": {k: v for k, v in timed.items() if "/" in k},
@@ -218,7 +231,9 @@ def one_step(args: argparse.Namespace) -> dict:
   for name, cfg in (("general", general), ("shipped", shipped), ("lean", lean)):
     def step(worlds, params, s, cfg=cfg):
       slot = s.planner.count[0] % s.planner.history.shape[1]
-      return jax.vmap(lambda w, s: rollout.control_step(cfg, m, w, params, s, slot)[0])(worlds, s)
+      shared = rollout.lockstep(cfg, params, s.planner)
+      return jax.vmap(lambda w, s: rollout.control_step(cfg, m, w, params, s, slot,
+                                                        shared)[0])(worlds, s)
     c = jax.jit(step, donate_argnums=2).lower(worlds, sc.params, state).compile()
     out[name] = bench_measure.xla_cost(c)
     print(f"  one step {name:<8} {out[name]['bytes accessed'] / args.batch / 1e3:8.1f} KB "
@@ -344,6 +359,9 @@ def main(argv: Sequence[str] | None = None) -> int:
   p.add_argument("--repeats", type=int, default=5)
   p.add_argument("--time-general", action="store_true",
                  help="also time each stage of the every-term program (more compiles)")
+  p.add_argument("--bytes-only", action="store_true",
+                 help="XLA's bytes only (whole programs, stages alone, one step): no timing, "
+                      "for a busy machine")
   p.add_argument("--json", type=Path, help="write the raw numbers here")
   p.add_argument("--add-one-step", type=Path,
                  help="measure the one-step programs only and add them to this JSON")
@@ -369,6 +387,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.command = "python scripts/bench_stages.py " + shlex.join(argv if argv is not None
                                                                   else sys.argv[1:])
     data = measure(args)
+    if args.bytes_only:
+      data["one_step"] = one_step(args)
+      data["one_step_env"] = {k: data["env"][k] for k in ("date", "commit")}
     if args.json:
       args.json.parent.mkdir(parents=True, exist_ok=True)
       args.json.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n", encoding="utf-8")

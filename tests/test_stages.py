@@ -89,11 +89,17 @@ def test_swap_replaces_one_stage_and_refuses_unknown_names():
 
 def test_unused_terms_reads_a_concrete_batch_and_never_a_traced_one():
   p = params_lib.make("self-tuning")
-  assert stages_lib.unused_terms(p) == {"joint_friction", "latency", "bias", "tank"}
+  assert stages_lib.unused_terms(p) == {"joint_friction", "latency", "bias", "tank",
+                                        "instance_lags"}
   mixed = jax.tree_util.tree_map(lambda *x: jnp.stack(x), p,
                                  p.replace(latency=jnp.float32(0.4), bias_y=jnp.float32(0.5),
                                            tank=jnp.float32(1.0)))
-  assert stages_lib.unused_terms(mixed) == {"joint_friction", "latency"}  # 0.4 rounds to 0
+  # 0.4 rounds to 0; h and m are the same in both lanes
+  assert stages_lib.unused_terms(mixed) == {"joint_friction", "latency", "instance_lags"}
+  for field in ("h", "m"):
+    lanes = jax.tree_util.tree_map(lambda *x: jnp.stack(x), p,
+                                   p.replace(**{field: getattr(p, field) + 1.0}))
+    assert "instance_lags" not in stages_lib.unused_terms(lanes)
   seen = []
   jax.jit(lambda q: seen.append(stages_lib.unused_terms(q)) or q.k_max)(p)
   assert seen == [frozenset()]
@@ -103,10 +109,14 @@ def test_the_runner_keeps_a_term_on_once_a_batch_used_it():
   cfg = rollout.RolloutConfig(scene=scene_lib.SceneConfig(robot="peg"), duration=0.1)
   r = runner_lib.Runner(cfg)
   p = params_lib.make("self-tuning")
-  assert r.config_for(p).stages.unused == {"joint_friction", "latency", "bias", "tank"}
+  lags = {"instance_lags"}
+  assert r.config_for(p).stages.unused == {"joint_friction", "latency", "bias", "tank"} | lags
   assert r.config_for(p.replace(latency=jnp.float32(3.0))).stages.unused == {
-      "joint_friction", "bias", "tank"}
-  assert r.config_for(p).stages.unused == {"joint_friction", "bias", "tank"}  # sticky
+      "joint_friction", "bias", "tank"} | lags
+  assert r.config_for(p).stages.unused == {"joint_friction", "bias", "tank"} | lags  # sticky
+  two = jax.tree_util.tree_map(lambda *x: jnp.stack(x), p, p.replace(h=jnp.float32(300.0)))
+  assert "instance_lags" not in r.config_for(two).stages.unused
+  assert "instance_lags" not in r.config_for(p).stages.unused  # sticky
   own = runner_lib.Runner(dataclasses.replace(cfg, stages=stages_lib.DEFAULT.without("ledger")))
   assert "ledger" in own.config_for(p.replace(tank=jnp.float32(1.0))).stages.unused
 

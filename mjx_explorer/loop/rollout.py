@@ -132,8 +132,8 @@ def init_state(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
 
 
 def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
-                 params: params_lib.Params, state: State, slot: Any = None
-                 ) -> tuple[State, TraceRow]:
+                 params: params_lib.Params, state: State, slot: Any = None,
+                 lockstep: stages_lib.Lockstep | None = None) -> tuple[State, TraceRow]:
   """One 1 kHz control period of one instance (pure; vmap over instances).
 
   The stages of ``cfg.stages`` (``loop/stages.py``) in order, each ``(step, inputs) ->
@@ -142,11 +142,13 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
   limits -> joint_friction -> physics.
 
   ``slot``: the planner's ring-buffer slot of this step when the caller steps a whole batch
-  in lockstep (``advance``), else None (see ``planning.state.record``).
+  in lockstep (``advance``), else None (see ``planning.state.record``); ``lockstep``: the
+  batch's shared planner count and lags of that step (``stages.Lockstep``, ``lockstep``),
+  else None (each instance reads its position history at its own index).
   """
   inp = stages_lib.Inputs(cfg=cfg, spec=robot_lib.get(cfg.scene.robot),
                           ids=scene_lib.ids(cfg.scene), m=scene_lib.with_world(m, world),
-                          world=world, params=params, slot=slot)
+                          world=world, params=params, slot=slot, lockstep=lockstep)
   s = stages_lib.run(cfg.stages, stages_lib.begin(state), inp)
   n = dim(world)
   row = TraceRow(t=s.d.time, x=s.tcp.x, x_des=s.planner.x_des, f_est=s.f_seen[:n],
@@ -157,7 +159,8 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
 
 def for_batch(cfg: RolloutConfig, params: params_lib.Params) -> RolloutConfig:
   """``cfg`` with the static switches of a concrete batch's ``Params``: the terms at their
-  zero default in every instance cost nothing (``stages.unused_terms``); same numbers."""
+  zero default in every instance cost nothing, and lags that are one for the batch are read
+  at one index (``stages.unused_terms``); same numbers."""
   unused = stages_lib.unused_terms(params)
   if unused <= cfg.stages.unused:
     return cfg
@@ -167,6 +170,18 @@ def for_batch(cfg: RolloutConfig, params: params_lib.Params) -> RolloutConfig:
 def params_axes(params: params_lib.Params) -> Any:
   """vmap axis of a ``Params``: 0 if its leaves are batched, None if one set serves all."""
   return 0 if jnp.ndim(params.k_max) > 0 else None
+
+
+def lockstep(cfg: RolloutConfig, params: params_lib.Params,
+             planner: planner_lib.PlannerState) -> stages_lib.Lockstep:
+  """What the lanes of a lockstep batch share in one step (``stages.Lockstep``), outside
+  ``vmap``: the planner count of lane 0 (every lane's: ``advance``'s premise), and, where a
+  batched ``Params`` has one h and one m for the batch (the ``instance_lags`` switch,
+  ``for_batch``), lane 0's h and m. ``planner``: the batched planner state."""
+  count = planner.count[0]
+  if params_axes(params) == 0 and "instance_lags" in cfg.stages.unused:
+    return stages_lib.Lockstep(count=count, h=params.h[0], m=params.m[0])
+  return stages_lib.Lockstep(count=count)
 
 
 @pytree.dataclass
@@ -198,14 +213,17 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
     worlds: batched ``World``. params: one ``Params`` for all, or batched.
     state: batched ``State``. Every instance must have the same planner step count (true
       for states from ``init_batch`` advanced together, as every caller here does): the
-      history is written at one slot shared by the batch (``planning.state.record``).
+      history is written at one slot shared by the batch (``planning.state.record``) and
+      read at one index for the batch (``lockstep``; per instance where the lags are).
+      With ``instance_lags`` in ``cfg.stages.unused``, a batched ``params`` must have one h
+      and one m in every lane (``for_batch`` switches it only then).
     observe: what a trace records of one instance, a pytree; static (part of the program:
       pass a module-level function, not a fresh lambda per call). Needs ``cfg.trace_every``.
   """
   if observe is not None and cfg.trace_every <= 0:
     raise ValueError("observe needs cfg.trace_every > 0 (the steps it records)")
-  step = jax.vmap(lambda w, p, s, slot: control_step(cfg, m, w, p, s, slot),
-                  in_axes=(0, params_axes(params), 0, None))
+  step = jax.vmap(lambda w, p, s, slot, shared: control_step(cfg, m, w, p, s, slot, shared),
+                  in_axes=(0, params_axes(params), 0, None, None))
 
   ids = scene_lib.ids(cfg.scene)
   refresh = jax.vmap(lambda slots, walls, xy: window_lib.refresh(
@@ -213,11 +231,13 @@ def advance(cfg: RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
 
   def one(s, _):
     # Every instance of a batch has the same planner count (all start at 0 in `init_batch`
-    # and step together), so the ring-buffer slot is one unbatched index: an in-place write.
+    # and step together), so the ring-buffer slot is one unbatched index: an in-place write,
+    # and the history's reads take one index for the batch too (``lockstep``).
     slot = s.planner.count[0] % s.planner.history.shape[1]
+    shared = lockstep(cfg, params, s.planner)
     if s.window is None:
-      return step(worlds, params, s, slot)
-    s, row = step(worlds.replace(**s.window.fields()), params, s, slot)
+      return step(worlds, params, s, slot, shared)
+    s, row = step(worlds.replace(**s.window.fields()), params, s, slot, shared)
     # The wall window: every window_every steps (one count for the whole batch, so a real
     # branch, not a select), the slots take the walls nearest each peg.
     due = s.planner.count[0] % cfg.scene.window_every == 0

@@ -18,14 +18,19 @@ evaluation (metrics, energy port, trace).
 
 Static switches (``Stages.unused``): terms that are exact zeros for every instance of a
 batch cost nothing. ``unused_terms(params)`` names the ``Params`` terms at their zero
-default over a whole concrete batch; ``rollout.for_batch`` adds them. A switched-off term
-gives the same numbers as the general path at that default (tests/test_stages.py):
+default over a whole concrete batch (and ``instance_lags`` where the lags are one for the
+batch); ``rollout.for_batch`` adds them. A switched-off term gives the same numbers as the
+general path at that default (tests/test_stages.py):
 
   joint_friction  Params.joint_friction = 0: no friction torque (qfrc_applied stays 0)
   latency         Params.latency rounds to 0: no delay line (the planner sees f_filt)
   bias            Params.bias_x = bias_y = payload_error = 0: no bias added to the
                   estimate, no gravity-compensation error in the torque law
   tank            Params.tank = 0: the tank only observed (K = K_new, no limit computed)
+  instance_lags   Params.h and Params.m one value for the whole batch (an unbatched Params,
+                  or a batch whose lanes all have the same): ``rollout.advance`` passes
+                  them outside ``vmap`` (``Lockstep``), so the planner reads x_{t-h} and
+                  x_{t-m} at one index for the batch (bit for bit the same positions)
   ledger          (never from Params; a caller's choice) no energy ledger; with ``tank``
                   also off the energy stage is skipped and the ``e_*`` metrics keep their
                   initial values (0; tank_low inf)
@@ -57,10 +62,43 @@ from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.planning import select
 
 
-TERMS = ("joint_friction", "latency", "bias", "tank", "ledger")
+TERMS = ("joint_friction", "latency", "bias", "tank", "instance_lags", "ledger")
 """Terms a static switch can turn off (``Stages.unused``; the module docstring)."""
-PARAM_TERMS = TERMS[:4]
+PARAM_TERMS = TERMS[:5]
 """The terms ``unused_terms`` reads from ``Params`` (the ledger is a caller's choice)."""
+
+
+@pytree.dataclass
+class Lockstep:
+  """What every instance of a lockstep batch shares in one step, made outside ``vmap``
+  (``rollout.advance``), so that the planner's reads of its position history (x_{t-h} of
+  Eq. 18, x_{t-m} of Algorithm 2, the robust planner's fixed lags: ``planning.state.past``)
+  take one index for the whole batch: a dynamic slice of the batched (B, L + 1, D) buffer.
+  With a per-instance index each read is a gather, which XLA's cost model charges the whole
+  (L + 1, D) buffer of every instance (32 KB per read at L = 4000, D = 2: the stage table of
+  docs/BENCHMARKS.md). The positions read are the same, bit for bit (tests/test_stages.py).
+
+  Attributes:
+    count: int32, the planner step count of every instance (``init_batch`` starts all at 0
+      and ``advance`` steps them together; the same premise as the shared ring-buffer slot).
+    h, m: ``Params.h`` and ``Params.m`` of the whole batch (unbatched scalars), where a
+      batched ``Params`` has one value in every lane (the ``instance_lags`` switch); None:
+      the instance's own (an unbatched ``Params`` is one for the batch already).
+  """
+
+  count: jax.Array
+  h: Any = None
+  m: Any = None
+
+  def planner(self, state: Any) -> Any:
+    """The planner state with the shared count (the value every lane has)."""
+    return state.replace(count=jnp.asarray(self.count, state.count.dtype))
+
+  def params(self, params: params_lib.Params) -> params_lib.Params:
+    """``params`` with the batch's one h and m, where shared."""
+    if self.h is None:
+      return params
+    return params.replace(h=self.h, m=self.m)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +110,8 @@ class Inputs:
     scene's ``scene.Ids``. m: the MJX model with the instance's world (``scene.with_world``).
     world: the instance's ``scene.World``. params: its ``Params``. slot: the planner's
     ring-buffer slot of this step (lockstep batch) or None (``planning.state.record``).
+    lockstep: the batch's shared planner count and lags (``Lockstep``), or None (each
+    instance reads its history at its own index).
   """
 
   cfg: Any
@@ -81,6 +121,7 @@ class Inputs:
   world: Any
   params: params_lib.Params
   slot: Any = None
+  lockstep: Any = None
 
   @property
   def dt(self) -> float:
@@ -187,10 +228,15 @@ def metrics(s: Step, inp: Inputs) -> Step:
 def planning(s: Step, inp: Inputs) -> Step:
   """Algorithms 1-2 and the FSM; a finished instance holds x_d. On D-vectors, D the planner
   state's (static): the planar problem x[:2], f[:2] on a planar maze (the paper), the full
-  x and f in a 3-D maze (``world.scene3d``; docs/MAZES_3D.md)."""
+  x and f in a 3-D maze (``world.scene3d``; docs/MAZES_3D.md). In a lockstep batch
+  (``inp.lockstep``) the planner runs on the batch's shared count (and lags), the same
+  values as each instance's own: its history reads are then one index for the batch."""
   old = s.prev.planner
   n = old.x_des.shape[-1]  # 2 (planar: x, y) or 3 (3-D maze): static
-  planned = select.plan_step(inp.cfg.planner, old, s.tcp.x[:n], s.f_seen[:n], inp.params,
+  state, params = old, inp.params
+  if inp.lockstep is not None:
+    state, params = inp.lockstep.planner(old), inp.lockstep.params(params)
+  planned = select.plan_step(inp.cfg.planner, state, s.tcp.x[:n], s.f_seen[:n], params,
                              inp.dt, inp.slot)
   # Only x_d, the mode and the bounce count are frozen: selecting the whole state would
   # copy the position ring buffer every step.
@@ -344,12 +390,21 @@ def _all_zero(x: Any) -> bool:
   return bool(np.all(np.asarray(x) == 0.0))
 
 
+def _one_value(x: Any) -> bool:
+  if isinstance(x, jax.core.Tracer):
+    return False
+  a = np.asarray(x)
+  return bool(np.all(a == a.flat[0])) if a.size else True
+
+
 def unused_terms(params: params_lib.Params) -> frozenset:
   """The ``Params`` terms at their zero default in every instance of a concrete (possibly
   batched) ``Params``: joint friction 0, latency rounding to 0, bias and payload error 0,
-  tank off. Traced
-  params (under ``jit``/``grad``) give none: a term one differentiates stays on."""
+  tank off; and ``instance_lags`` where h and m each have one value in every instance.
+  Traced params (under ``jit``/``grad``) give none: a term one differentiates stays on."""
   out = set()
+  if _one_value(params.h) and _one_value(params.m):
+    out.add("instance_lags")
   if _all_zero(params.joint_friction):
     out.add("joint_friction")
   if not isinstance(params.latency, jax.core.Tracer) and bool(

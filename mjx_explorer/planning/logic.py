@@ -183,9 +183,17 @@ class Hard:
     return state
 
   def branches(self, fns: Sequence[Callable], state, weights, *args):
-    """The update of the mode ``state`` is in (``lax.switch``)."""
+    """The update of the mode ``state`` is in: every update, then a select on the mode.
+
+    This is what ``lax.switch`` becomes under ``vmap`` (the mode is per instance), less
+    one thing: the batching of ``switch`` broadcasts every operand to the batch, so a value
+    the batch shares (``stages.Lockstep``'s planner count) would index the history per
+    instance inside the updates again (a gather; the robust planner reads its history
+    there). Selected here, it stays one index for the batch; the values are the same."""
     del weights
-    return jax.lax.switch(state.mode, fns, state, *args)
+    mode = jnp.clip(state.mode, 0, len(fns) - 1)
+    outs = [fn(state, *args) for fn in fns]
+    return jax.tree_util.tree_map(lambda *xs: jax.lax.select_n(mode, *xs), *outs)
 
 
 @dataclasses.dataclass(frozen=True)
