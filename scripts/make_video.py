@@ -16,88 +16,14 @@ The replay is ``mjx_explorer.viz.render.record`` (the rollout's own ``control_st
 jitted scan that also keeps the joint positions); each frame shows the stiffness ellipsoid
 (k_max along the motion vector, k_min across it), the estimated external force (arrow) and
 the desired position x_d (red dot).
+
+The entry point of ``mjx_explorer.viz.video`` (it picks MUJOCO_GL before mujoco starts).
 """
 
-from __future__ import annotations
-
-import argparse
-import ctypes.util
-import os
 import sys
-import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def choose_gl(requested: str | None) -> None:
-  """Sets MUJOCO_GL (and PYOPENGL_PLATFORM) before mujoco is imported."""
-  gl = requested or os.environ.get("MUJOCO_GL")
-  if not gl:
-    gl = "osmesa" if ctypes.util.find_library("OSMesa") and not os.environ.get("DISPLAY") else "egl"
-  os.environ["MUJOCO_GL"] = gl
-  if gl in ("egl", "osmesa"):
-    os.environ.setdefault("PYOPENGL_PLATFORM", gl)
-
-
-def main(argv=None) -> int:
-  ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-  ap.add_argument("--maze", default="maze1")
-  ap.add_argument("--profile", default="self-tuning", help="high, low or self-tuning")
-  ap.add_argument("--robot", default="panda", choices=["panda", "peg"])
-  ap.add_argument("--out", default=str(ROOT / "docs" / "maze1_self_tuning.gif"),
-                  help=".gif or .mp4 (MP4 needs the ffmpeg program)")
-  ap.add_argument("--width", type=int, default=320)
-  ap.add_argument("--height", type=int, default=240)
-  ap.add_argument("--fps", type=float, default=12.0, help="frames per second of video")
-  ap.add_argument("--speed", type=float, default=3.0,
-                  help="simulated seconds per second of video")
-  ap.add_argument("--duration", type=float, default=None, help="time limit, s")
-  ap.add_argument("--lateral", type=float, default=0.0, help="start offset, m")
-  ap.add_argument("--heading", type=float, default=0.0, help="start heading offset, deg")
-  ap.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
-  ap.add_argument("--azimuth", type=float, default=180.0)
-  ap.add_argument("--elevation", type=float, default=-60.0)
-  ap.add_argument("--gl", choices=["egl", "osmesa", "glfw"], help="OpenGL backend (MUJOCO_GL)")
-  ap.add_argument("--strict", action="store_true", help="exit 1 when no OpenGL is available")
-  args = ap.parse_args(argv)
-
-  choose_gl(args.gl)
-  import mjx_explorer  # noqa: F401  (the XLA CPU flag before jax starts)
-  from mjx_explorer import params
-  from mjx_explorer.loop import rollout
-  from mjx_explorer.study import instances as instances_lib
-  from mjx_explorer.viz import render
-
-  ok, why = render.available()
-  if not ok:
-    print(f"make_video: skipped: {why}", file=sys.stderr)
-    return 1 if args.strict else 0
-
-  inst = instances_lib.Instance(args.maze, args.lateral, args.heading, seed=args.seed)
-  p = params.make(args.profile)
-  geometry = instances_lib.geometry(args.maze)
-  duration = args.duration or instances_lib.time_limit(geometry.length, float(p.v_explore))
-  cfg = rollout.RolloutConfig(scene=instances_lib.scene_for([inst], robot=args.robot),
-                              duration=duration)
-  every = max(int(round(args.speed / args.fps / cfg.dt)), 1)
-  t0 = time.perf_counter()
-  print(f"make_video: replaying {args.maze}, {args.robot}, {args.profile} (limit {duration:g} s, "
-        f"a frame every {every} control steps) ...", file=sys.stderr)
-  rec = render.record(cfg, inst, p, every=every)
-  m = rec.metrics
-  outcome = ("success", "error", "timeout")[int(m["outcome"][0])]
-  print(f"make_video: {outcome}, CT {float(m['ct'][0]):.1f} s, F_avg {float(m['f_avg'][0]):.1f} N, "
-        f"dx_max {float(m['dx_max'][0]):.3f} m; {len(rec)} frames "
-        f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-  cam = render.maze_camera(rec.world, rec.scene, azimuth=args.azimuth, elevation=args.elevation)
-  images = render.frames(rec, args.width, args.height, camera=cam, label=args.profile)
-  out = render.write_video(images, args.out, fps=args.fps)
-  size = out.stat().st_size / 1e6
-  print(f"make_video: wrote {out} ({len(images)} frames, {len(images) / args.fps:.1f} s at "
-        f"{args.fps:g} fps, {size:.1f} MB; {time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-  return 0
-
+import mjx_explorer  # noqa: F401  (the XLA CPU flag before jax starts)
+from mjx_explorer.viz import video
 
 if __name__ == "__main__":
-  sys.exit(main())
+  sys.exit(video.main(sys.argv[1:], prog="scripts/make_video.py"))
