@@ -22,6 +22,7 @@ from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
 from mjx_explorer import run_args
 from mjx_explorer.config import UserError, _read_text, read_toml
+from mjx_explorer.study import entry as study_entry  # the one-line parser errors
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import limits as limits_lib
 
@@ -364,16 +365,13 @@ def summarize_rows(rows: list[dict], f_abort: float | None = None) -> dict:
 # ----------------------------------------------------------------------------- main
 
 
-class _Parser(argparse.ArgumentParser):
-  """argparse with one-line errors (``<prog>: error: <problem> (see --help)``, exit 2) and
-  an epilog computed when help is shown (the config fields: no jax for other commands)."""
+class _Parser(study_entry.Parser):
+  """The study drivers' parser (one-line errors: ``<prog>: error: <problem> (see --help)``,
+  exit 2) with an epilog computed when help is shown (the config fields)."""
 
   def __init__(self, *args, lazy_epilog=None, **kwargs):
     super().__init__(*args, **kwargs)
     self.lazy_epilog = lazy_epilog
-
-  def error(self, message: str):
-    self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
   def format_help(self) -> str:
     if self.lazy_epilog is not None and self.epilog is None:
