@@ -19,16 +19,15 @@ tests/test_doc_tables.py re-renders each.
 
 from __future__ import annotations
 
-import csv
-import gzip
 import io
 import json
 import math
 import re
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping
 
 from mjx_explorer.study import stats
+from mjx_explorer.study import table_inputs as inputs
 
 PREFIX = "table"
 META_DIR = Path("docs/tables")
@@ -64,44 +63,10 @@ def write_section(doc: str | Path, name: str, text: str, prefix: str = PREFIX) -
 
 
 # ------------------------------------------------------------------------------ raw data
+# (``study.table_inputs``: the readers the renderers of other modules share)
 
-
-def read_bytes(path: Path) -> bytes:
-  raw = path.read_bytes()
-  return gzip.decompress(raw) if path.suffix == ".gz" else raw
-
-
-def read_csv(path: Path) -> list[dict[str, str]]:
-  return list(csv.DictReader(io.StringIO(read_bytes(path).decode("utf-8"))))
-
-
-def read_json(path: Path):
-  return json.loads(read_bytes(path).decode("utf-8"))
-
-
-def labelled(root: Path, meta: Mapping) -> list[tuple[str, Path]]:
-  """``meta["data"]`` as (label, path) pairs: a list of paths, one path, or a string
-  ``label=path, label=path`` (label "" where none is given)."""
-  data = meta["data"]
-  items = [d.strip() for d in data.split(",")] if isinstance(data, str) else list(data)
-  pairs = [d.split("=", 1) if "=" in d else ("", d) for d in items]
-  return [(label, root / rel) for label, rel in pairs]
-
-
-def _paths(root: Path, meta: Mapping) -> list[Path]:
-  return [p for _, p in labelled(root, meta)]
-
-
-def _num(x) -> float:
-  try:
-    return float(x)
-  except (TypeError, ValueError):
-    return math.nan
-
-
-def _mean(vals: Sequence[float]) -> float:
-  v = [x for x in vals if math.isfinite(x)]
-  return sum(v) / len(v) if v else math.nan
+read_bytes, read_csv, read_json = inputs.read_bytes, inputs.read_csv, inputs.read_json
+labelled, _paths, _num, _mean = inputs.labelled, inputs.paths, inputs.num, inputs.mean
 
 
 def _f(x: float, fmt: str) -> str:
@@ -110,9 +75,7 @@ def _f(x: float, fmt: str) -> str:
 
 # ----------------------------------------------------------------------------- renderers
 
-PROFILE_GAINS = {(1000.0, 1000.0): "high", (300.0, 300.0): "low", (1000.0, 300.0): "self-tuning"}
-"""A sweep row's profile from its (k_max, k_min) columns (``params.PROFILES``)."""
-PROFILE_ORDER = ("high", "low", "self-tuning")
+PROFILE_GAINS, PROFILE_ORDER = inputs.PROFILE_GAINS, inputs.PROFILE_ORDER
 
 
 def sweep_maze_profile(root: Path, meta: Mapping) -> str:
@@ -169,9 +132,7 @@ def census_compare(root: Path, meta: Mapping) -> str:
   return census.compare_tables(read_json(_paths(root, meta)[0])["rows"])
 
 
-def _rate(k: int, n: int) -> str:
-  lo, hi = stats.wilson(k, n)
-  return f"{k}/{n} = {100 * k / max(n, 1):.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+_rate = inputs.rate
 
 
 def census_compare_summary(root: Path, meta: Mapping) -> str:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from mjx_explorer.study import calibrate as calibrate_lib
-from mjx_explorer.study import doc_tables
+from mjx_explorer.study import table_inputs
 from mjx_explorer.study import stats
 
 PROFILES = calibrate_lib.PROFILES
@@ -118,7 +118,7 @@ def _calibration(root: Path, meta: Mapping) -> tuple[list, tuple[str, ...], dict
   config = tomllib.loads((root / meta["config"]).read_text(encoding="utf-8"))
   names = tuple(config["factors"])
   bounds = {n: tuple(map(float, v)) for n, v in config["factors"].items()}
-  return doc_tables.read_csv(doc_tables._paths(root, meta)[0]), names, bounds
+  return table_inputs.read_csv(table_inputs.paths(root, meta)[0]), names, bounds
 
 
 def candidates_kind(root: Path, meta: Mapping) -> str:
@@ -140,7 +140,7 @@ def results_table(path: Path):
   from mjx_explorer.study import results as results_lib  # noqa: PLC0415
   with tempfile.TemporaryDirectory() as tmp:
     plain = Path(tmp) / "results.csv"
-    plain.write_bytes(doc_tables.read_bytes(path))
+    plain.write_bytes(table_inputs.read_bytes(path))
     return results_lib.read_table(plain)
 
 
@@ -150,7 +150,7 @@ def sweep_effects(root: Path, meta: Mapping) -> str:
   from mjx_explorer.study import effects  # noqa: PLC0415
   from mjx_explorer.study import sweep as sweep_lib  # noqa: PLC0415
   config = sweep_lib.load_config(root / meta["config"])
-  rows = results_table(doc_tables._paths(root, meta)[0])
+  rows = results_table(table_inputs.paths(root, meta)[0])
   return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
 
 
@@ -160,7 +160,7 @@ def validation_table(root: Path, meta: Mapping) -> str:
   ``meta["data"]`` (comma-separated)."""
   from mjx_explorer.study import validation  # noqa: PLC0415
   lines = list(validation.HEADER)
-  for label, path in doc_tables.labelled(root, meta):
+  for label, path in table_inputs.labelled(root, meta):
     lines += validation.rows_of(label, results_table(path))
   return "\n".join(lines)
 
@@ -169,7 +169,7 @@ def clutter_table(root: Path, meta: Mapping) -> str:
   """H12's table (``study.clutter``): per scene, maze and profile, from the clutter sweeps'
   results (.csv or .csv.gz), one labelled block of rows per ``label=path`` of ``meta["data"]``."""
   from mjx_explorer.study import clutter  # noqa: PLC0415
-  tables = [(label, results_table(path)) for label, path in doc_tables.labelled(root, meta)]
+  tables = [(label, results_table(path)) for label, path in table_inputs.labelled(root, meta)]
   contact = all(clutter.has_contact(t) for _, t in tables)  # H14's columns where all hold them
   lines = clutter.header(tables[0][1] if contact else None)
   for label, t in tables:

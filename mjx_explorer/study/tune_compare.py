@@ -129,8 +129,8 @@ def heldout_from_runs(base: tune.TuneConfig, out: Path, n_walls: int = 0) -> lis
   """``heldout`` for the runs a cut comparison finished: each ``runs/<method>_s<seed>`` whose
   tuned.json exists and whose rows are in runs.csv.gz (the wall time: the sum of its
   iterations'); returns the runs evaluated."""
-  from mjx_explorer.study import doc_tables
-  rows = doc_tables.read_csv(out / "runs.csv.gz")
+  from mjx_explorer.study import table_inputs
+  rows = table_inputs.read_csv(out / "runs.csv.gz")
   done = {(int(r["seed"]), r["method"]) for r in rows}
   tuned, walls = {}, {}
   for s, m in sorted(done):
@@ -351,14 +351,14 @@ def write_meta(out: Path, meta: Mapping[str, Any]) -> None:
 
 def compare_kind(root: Path, meta: Mapping) -> str:
   """doc_tables kind ``tune-compare``: data [runs.csv.gz, heldout.csv.gz]; meta ``names``."""
-  from mjx_explorer.study import doc_tables
-  runs, held = (doc_tables.read_csv(p) for p in doc_tables._paths(root, meta)[:2])
+  from mjx_explorer.study import table_inputs
+  runs, held = (table_inputs.read_csv(p) for p in table_inputs.paths(root, meta)[:2])
   return compare_table(runs, held) + "\n\n" + tuned_table(held, meta["names"])
 
 
 def quality_kind(root: Path, meta: Mapping) -> str:
   """doc_tables kind ``tune-gradient-quality``: data [quality.csv.gz]; meta ``names``,
   ``pairs``, ``gammas`` (the blend's thresholds shown), ``delta``."""
-  from mjx_explorer.study import doc_tables
-  rows = doc_tables.read_csv(doc_tables._paths(root, meta)[0])
+  from mjx_explorer.study import table_inputs
+  rows = table_inputs.read_csv(table_inputs.paths(root, meta)[0])
   return quality_table(rows, meta["names"], meta["pairs"], meta["gammas"], meta["delta"])
