@@ -171,13 +171,14 @@ def measure(args: argparse.Namespace) -> dict:
             flush=True)
   # The same whole programs with the carried state donated: XLA then runs the loop in the
   # argument buffers, so the entry's copies of the state into the loop drop out of the count.
-  donated = {}
+  donated, f64 = {}, {}
   for label, (prog, pargs) in zip(labels[:4], programs[:4]):
     fn = prog.__wrapped__ if hasattr(prog, "__wrapped__") else None
     if fn is None:
       continue
     compiled = jax.jit(fn, donate_argnums=len(pargs) - 1).lower(*pargs).compile()
     donated[label] = bench_measure.xla_cost(compiled)
+    f64[label] = compiled.as_text().count("f64[")  # float64 values in the compiled program
   timed = {}
   if args.bytes_only:  # XLA's cost model only: exact on a busy machine, no timing
     for label, (prog, pargs) in zip(labels, programs):
@@ -196,6 +197,7 @@ def measure(args: argparse.Namespace) -> dict:
           "repeats": 0 if args.bytes_only else args.repeats,
           "unused": {k: sorted(c.stages.unused) for k, c in cfgs.items()},
           "whole": {k: timed[k] for k, _ in WHOLE}, "whole_donated": donated, "alone": alone,
+          "f64_in_hlo": f64,
           "looped": {k: v for k, v in timed.items() if "/" in k},
           "env": env, "command": args.command}
 
@@ -246,6 +248,12 @@ def one_step(args: argparse.Namespace) -> dict:
 
 def _kb(cost: dict, batch: int) -> float:
   return cost.get("bytes accessed", float("nan")) / batch / 1e3
+
+
+def _alone_kb(cost: dict, batch: int) -> float:
+  """A stage alone: a stage that writes nothing (switched off) compiles to an empty program,
+  whose cost analysis has no bytes: 0."""
+  return cost.get("bytes accessed", 0.0) / batch / 1e3
 
 
 def _us(r: dict, batch: int, steps: int) -> float:
@@ -302,19 +310,34 @@ def render(data: dict) -> str:
                    f"| {_fmt(kb[k] / kb['bare'], '.3f')} | {don} | {_fmt(us[k], '.2f')} "
                    f"| {_fmt(us[k] / us['bare'], '.2f')} |")
     lines.append("")
+  before = data.get("before") or {}
+  if before:
+    lines += [f"Before: the columns marked so are the same programs at code {before['commit']} "
+              f"(measured {before['date']}; its raw numbers are kept in this JSON's "
+              "`before`), where the planner read its history per instance.", ""]
   one = data.get("one_step")
   if one:
     ob = _kb(one["bare"], b)
+    one_b = before.get("one_step") or {}
     lines += ["One step, no loop (`jit(vmap(step))`, the state donated so it is updated "
               "in place as inside the loop; measured "
               f"{data['one_step_env']['date']}, code {data['one_step_env']['commit']}): what "
               "one env-step itself accesses, without the loop's carried copies that the whole "
-              "programs count once per program or per block.", "",
-              "| program | switched off | KB / step | vs bare |", "|---|---|---:|---:|"]
+              "programs count once per program or per block.", ""]
+    if one_b:
+      lines += ["| program | switched off | KB / step | vs bare | KB / step, before "
+                "| vs bare, before |", "|---|---|---:|---:|---:|---:|"]
+    else:
+      lines += ["| program | switched off | KB / step | vs bare |", "|---|---|---:|---:|"]
     for k, what in WHOLE:
       if k in one:
         off = ", ".join(data["unused"].get(k, [])) or ("-" if k == "bare" else "none")
-        lines.append(f"| {what} | {off} | {_kb(one[k], b):,.1f} | {_kb(one[k], b) / ob:.3f} |")
+        row = f"| {what} | {off} | {_kb(one[k], b):,.1f} | {_kb(one[k], b) / ob:.3f} |"
+        if one_b:
+          kb_b = _kb(one_b[k], b) if k in one_b else float("nan")
+          row += (f" {_fmt(kb_b, ',.1f')} | "
+                  f"{_fmt(kb_b / _kb(one_b['bare'], b), '.3f')} |")
+        lines.append(row)
     lines.append("")
   lines += ["Each stage alone (`loop/stages.py`; the named_scope of the step): "
             "KB / step of `jit(vmap(stage))` on the Step the stages before it made, "
@@ -322,9 +345,18 @@ def render(data: dict) -> str:
             "output. Share: of the sum over the controller's stages (physics excluded). "
             "Not additive with the whole programs: XLA fuses across stages.", "",
             "| stage | KB / step, every term | share | KB / step, as compiled | share "
-            "| us / step, every term | us / step, as compiled |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
-  alone = {(a["config"], a["stage"]): _kb(a["xla_cost"], b) for a in data["alone"]}
+            "| us / step, every term | us / step, as compiled |"
+            + (" KB / step, as compiled, before |" if before.get("alone") else ""),
+            "|---|---:|---:|---:|---:|---:|---:|" + ("---:|" if before.get("alone") else "")]
+  alone = {(a["config"], a["stage"]): _alone_kb(a["xla_cost"], b) for a in data["alone"]}
+  alone_b = {(a["config"], a["stage"]): _alone_kb(a["xla_cost"], b)
+             for a in before.get("alone", [])}
+
+  def bef(s):
+    if not alone_b:
+      return ""
+    v = alone_b.get(("shipped", s), float("nan"))
+    return f" {_fmt(v, ',.2f')} |"
   looped = {k: _us(v, b, n) for k, v in data["looped"].items()}
 
   def t(c, s):
@@ -340,11 +372,17 @@ def render(data: dict) -> str:
     g, sh = alone[("general", s)], alone[("shipped", s)]
     share = (lambda v, c: "-" if s == "physics" else f"{v / tot[c]:.0%}")
     lines.append(f"| {s} | {g:,.2f} | {share(g, 'general')} | {sh:,.2f} | {share(sh, 'shipped')} "
-                 f"| {t('general', s)} | {t('shipped', s)} |")
+                 f"| {t('general', s)} | {t('shipped', s)} |{bef(s)}")
+  tot_b = (f" {sum(alone_b.get(('shipped', s), float('nan')) for s in ctrl):,.2f} |"
+           if alone_b else "")
   lines.append(f"| controller stages, sum | {tot['general']:,.2f} | 100% | {tot['shipped']:,.2f} "
-               f"| 100% | {t_sum('general')} | {t_sum('shipped')} |")
-  if data.get("notes"):
-    lines += [""] + [f"- {note}" for note in data["notes"]]
+               f"| 100% | {t_sum('general')} | {t_sum('shipped')} |{tot_b}")
+  notes = list(data.get("notes") or [])
+  if data.get("f64_in_hlo"):
+    notes.append("float64 in the compiled whole programs (donated; `f64[` in the HLO text): "
+                 + ", ".join(f"{k} {v}" for k, v in data["f64_in_hlo"].items()) + ".")
+  if notes:
+    lines += [""] + [f"- {note}" for note in notes]
   body = "\n".join(lines)
   return doc_tables.section(KEY.format(robot=data["robot"]), prov, body, prefix="bench")
 
@@ -366,6 +404,11 @@ def main(argv: Sequence[str] | None = None) -> int:
   p.add_argument("--add-one-step", type=Path,
                  help="measure the one-step programs only and add them to this JSON")
   p.add_argument("--from-json", type=Path, help="render this JSON instead of measuring")
+  p.add_argument("--before", type=Path,
+                 help="an earlier run's JSON: its stages alone, one step and baseline are kept "
+                      "under 'before' (rendered as 'before' columns)")
+  p.add_argument("--notes", type=Path,
+                 help="a text file of notes, one a line, kept in the JSON's 'notes'")
   p.add_argument("--write", type=Path, help="replace the section in this markdown file")
   args = p.parse_args(argv)
   if args.add_one_step:
@@ -377,19 +420,35 @@ def main(argv: Sequence[str] | None = None) -> int:
                             if k in ("date", "commit")}
     args.add_one_step.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n",
                                  encoding="utf-8")
-  elif args.from_json:
-    try:
-      data = json.loads(args.from_json.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-      print(f"{args.from_json}: {err}", file=sys.stderr)
-      return 2
   else:
-    args.command = "python scripts/bench_stages.py " + shlex.join(argv if argv is not None
-                                                                  else sys.argv[1:])
-    data = measure(args)
-    if args.bytes_only:
-      data["one_step"] = one_step(args)
-      data["one_step_env"] = {k: data["env"][k] for k in ("date", "commit")}
+    # the extra inputs are read before anything is measured or written (bad input: exit 2)
+    extra = {}
+    try:
+      if args.before:
+        old = json.loads(args.before.read_text(encoding="utf-8"))
+        extra["before"] = {"commit": old["env"]["commit"], "date": old["env"]["date"],
+                           "alone": old["alone"], "one_step": old.get("one_step")}
+        if "baseline_whole" in old:
+          extra["baseline_whole"] = old["baseline_whole"]
+      if args.notes:
+        extra["notes"] = [ln.strip() for ln in
+                          args.notes.read_text(encoding="utf-8").splitlines() if ln.strip()]
+      data = (json.loads(args.from_json.read_text(encoding="utf-8")) if args.from_json
+              else None)
+    except (OSError, ValueError) as err:
+      print(f"{err.filename if isinstance(err, OSError) else 'input'}: {err}", file=sys.stderr)
+      return 2
+    except KeyError as err:
+      print(f"{args.before}: field {err} missing (env.commit, env.date, alone)", file=sys.stderr)
+      return 2
+    if data is None:
+      args.command = "python scripts/bench_stages.py " + shlex.join(argv if argv is not None
+                                                                    else sys.argv[1:])
+      data = measure(args)
+      if args.bytes_only:
+        data["one_step"] = one_step(args)
+        data["one_step_env"] = {k: data["env"][k] for k in ("date", "commit")}
+    data.update(extra)
     if args.json:
       args.json.parent.mkdir(parents=True, exist_ok=True)
       args.json.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n", encoding="utf-8")
