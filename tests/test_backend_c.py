@@ -322,3 +322,34 @@ def test_mjx_capsule_box_misses_a_contact_that_mujoco_c_finds():
   jax_d = jax.jit(mjx.forward)(mx, mjx.make_data(mx))
   mjx_dist = np.asarray(jax_d._impl.contact.dist)  # noqa: SLF001
   assert np.all(mjx_dist == 1.0), f"MJX now finds the contact ({mjx_dist}): see the docstring"
+
+
+def test_the_model_cache_tells_apart_mazes_that_differ_only_in_a_screws_mass(tmp_path):
+  """Two mazes alike but for their screw's mass and floor friction: each gets its own C
+  model (the cache key holds the screw fields c_spec writes), with the maze's own mass."""
+  text = """name = "straight"
+channel_width = 0.045
+wall_thickness = 0.01
+wall_height = 0.04
+origin = [0.45, -0.1]
+heading = 90.0
+segments = [{{ line = 0.25 }}]
+
+[[clutter]]
+at = 0.04
+radius = 0.004
+length = 0.02
+angle = 0.0
+mass = {mass}
+friction = {mu}
+"""
+  paths = []
+  for name, mass, mu in (("light", 0.002, 0.3), ("heavy", 0.08, 0.9)):
+    paths.append(tmp_path / f"{name}.toml")
+    paths[-1].write_text(text.format(mass=mass, mu=mu))
+  instances = [instances_lib.Instance(str(p), seed=1) for p in paths]
+  cfg = _cfg("peg", instances, 0.1, trace_every=0)
+  models = backend_c.c_models(cfg.scene, instances_lib.worlds(cfg.scene, instances))
+  masses = [float(m.body(m.geom("screw0").bodyid[0]).mass[0]) for m in models]
+  assert models[0] is not models[1]
+  assert masses == pytest.approx([0.002, 0.08])

@@ -114,8 +114,9 @@ _MODELS: dict[tuple, mujoco.MjModel] = {}
 
 def _world_key(config: scene_lib.SceneConfig, world: scene_lib.World) -> tuple:
   h = hashlib.sha1()
-  for f in scene_lib.MODEL_FIELDS:
-    h.update(np.ascontiguousarray(np.asarray(getattr(world, f), np.float64)).tobytes())
+  for f in scene_lib.MODEL_FIELDS + scene_lib.SCREW_FIELDS:  # every field c_spec writes
+    v = getattr(world, f)
+    h.update(b"-" if v is None else np.ascontiguousarray(np.asarray(v, np.float64)).tobytes())
   return (config, h.hexdigest(), tuple(sorted(C_OPTIONS.items())))
 
 
