@@ -55,7 +55,7 @@ def test_the_inner_wall_of_the_right_hand_helix_is_towards_its_axis():
 
 
 def _write(path, rows):
-  cols = ["maze", "k_max", "k_min", "outcome", "ct", "ed", "f_avg", "dx_max",
+  cols = ["maze", "k_max", "k_min", "outcome", "ct", "ed", "f_avg", "dx_max", "n_bounces",
           "x_final_x", "x_final_y", "x_final_z"]
   with gzip.open(path, "wt", newline="") as f:
     w = csv.writer(f)
@@ -68,7 +68,7 @@ def test_the_sweep_table_counts_and_intervals(tmp_path):
   mz, g = _helix()
   abort_at = g.centerline[4]
   rows = [{"maze": "mazes/3d/helix.toml", "k_max": 1000.0, "k_min": 300.0, "outcome": o,
-           "ct": ct, "ed": 0.5, "f_avg": f, "dx_max": 0.01,
+           "ct": ct, "ed": 0.5, "f_avg": f, "dx_max": 0.01, "n_bounces": 2,
            "x_final_x": abort_at[0], "x_final_y": abort_at[1], "x_final_z": abort_at[2]}
           for o, ct, f in (("success", 10.0, 2.0), ("success", 12.0, 4.0),
                            ("error", float("nan"), 9.0), ("timeout", float("nan"), 3.0))]
@@ -85,5 +85,7 @@ def test_the_sweep_table_counts_and_intervals(tmp_path):
   # the abort sits on a chord vertex: at a joint (the rows name the maze from the repo root)
   aborts = mazes3d.aborts_table(maze_lib.MAZE_DIR.parent, {"data": f"peg={tmp_path / 'r.csv.gz'}"})
   cells = [c.strip() for c in aborts.splitlines()[2].strip("|").split("|")]
+  lines = aborts.splitlines()
+  assert len(lines[0].split("|")) == len(lines[1].split("|")) == len(lines[2].split("|"))
   assert cells[:5] == ["helix", "peg", "self-tuning", "1", "helix 1"]
-  assert cells[6].startswith("1/1 [")
+  assert cells[6].startswith("1/1 [") and cells[-1] == "2"

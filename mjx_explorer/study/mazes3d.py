@@ -140,15 +140,18 @@ def aborts_table(root: Path, meta: Mapping) -> str:
   ``x_final``, the position at the abort): per maze, robot and profile with aborts, the
   pieces they happen on, the path length s there (median and range), how many lie within
   ``NEAR_JOINT`` of a joint of the centre line's pieces (a helix's chord joints; the share
-  a uniform spread along the pieces would give, in brackets), and the medians of the offset
-  towards the turn's inner wall and of the height above the centre line."""
+  a uniform spread along the pieces would give, in brackets), the medians of the offset
+  towards the turn's inner wall and of the height above the centre line (in a shaft: the
+  offset against the heading), and the median bounces before the abort. The peg touches a
+  side wall at an offset of w/2 - r (7.5 mm in the shipped 45 mm channels), the floor or the
+  ceiling at (H - peg length)/2 (7.5 mm at 70 mm)."""
   import numpy as np  # noqa: PLC0415
   from mjx_explorer.world import maze as maze_lib  # noqa: PLC0415
   rows = sweep_rows(root, meta)
   head = ("maze", "robot", "profile", "aborts", "on", "s (m): median [range]",
           f"within {1000 * NEAR_JOINT:g} mm of a joint [uniform]", "towards inner wall (mm)",
-          "above axis (mm)")
-  out = ["| " + " | ".join(head) + " |", "|---|---|---|---:|---|---|---|---:|---:|"]
+          "above axis (mm)", "bounces")
+  out = ["| " + " | ".join(head) + " |", "|---|---|---|---:|---|---|---|---:|---:|---:|"]
   built: dict[str, tuple] = {}
   for robot in dict.fromkeys(rb for rb, _ in rows):
     for spec in dict.fromkeys(r["maze"] for _, r in rows):
@@ -175,6 +178,7 @@ def aborts_table(root: Path, meta: Mapping) -> str:
                  f"{np.median(s):.3f} [{s.min():.3f}, {s.max():.3f}]",
                  f"{near}/{len(sel)} [{100 * uniform:.0f} %]",
                  f"{1000 * np.median([p['inner'] for p in places]):.1f}",
-                 f"{1000 * np.median([p['up'] for p in places]):.1f}"]
+                 f"{1000 * np.median([p['up'] for p in places]):.1f}",
+                 f"{np.median([doc_tables._num(r['n_bounces']) for r in sel]):g}"]
         out.append("| " + " | ".join(cells) + " |")
   return "\n".join(out)
