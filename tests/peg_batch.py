@@ -19,6 +19,26 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene as scene_lib
 
 
+STRAIGHT = """\
+name = "straight"
+channel_width = 0.045
+wall_thickness = 0.01
+wall_height = 0.04
+origin = [0.45, -0.1]
+heading = 90.0
+segments = [{{ line = 0.25 }}]
+
+[[clutter]]
+at = 0.04
+radius = 0.004
+length = 0.02
+angle = 0.0
+{extra}
+"""
+"""A straight channel with one screw lying along it, 40 mm in (``extra``: its own fields,
+as ``mass = ...`` / ``friction = ...`` lines)."""
+
+
 class PegBatch(NamedTuple):
   cfg: rollout_lib.RolloutConfig
   m: object

@@ -11,6 +11,7 @@ import jax
 import numpy as np
 import pytest
 
+import peg_batch
 from mjx_explorer import params
 from mjx_explorer.loop import backend_c
 from mjx_explorer.loop import rollout
@@ -327,26 +328,10 @@ def test_mjx_capsule_box_misses_a_contact_that_mujoco_c_finds():
 def test_the_model_cache_tells_apart_mazes_that_differ_only_in_a_screws_mass(tmp_path):
   """Two mazes alike but for their screw's mass and floor friction: each gets its own C
   model (the cache key holds the screw fields c_spec writes), with the maze's own mass."""
-  text = """name = "straight"
-channel_width = 0.045
-wall_thickness = 0.01
-wall_height = 0.04
-origin = [0.45, -0.1]
-heading = 90.0
-segments = [{{ line = 0.25 }}]
-
-[[clutter]]
-at = 0.04
-radius = 0.004
-length = 0.02
-angle = 0.0
-mass = {mass}
-friction = {mu}
-"""
   paths = []
   for name, mass, mu in (("light", 0.002, 0.3), ("heavy", 0.08, 0.9)):
     paths.append(tmp_path / f"{name}.toml")
-    paths[-1].write_text(text.format(mass=mass, mu=mu))
+    paths[-1].write_text(peg_batch.STRAIGHT.format(extra=f"mass = {mass}\nfriction = {mu}"))
   instances = [instances_lib.Instance(str(p), seed=1) for p in paths]
   cfg = _cfg("peg", instances, 0.1, trace_every=0)
   models = backend_c.c_models(cfg.scene, instances_lib.worlds(cfg.scene, instances))

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import one_line
 from mjx_explorer.study import backend_probe
 
 CONFIG = Path(__file__).resolve().parents[1] / "examples" / "backend_equivalence_cpu.toml"
@@ -19,13 +20,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "examples" / "backend_equivalence
     (backend_probe.contacts_main, ["t.npz", "--wall-geom", "cone"], "--wall-geom"),
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
-  try:
-    code = main(argv)
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
-  lines = capsys.readouterr().err.strip().splitlines()
-  assert len(lines) == 1 and flag in lines[0], lines
+  one_line.assert_one_line(main, argv, flag, capsys)
 
 
 def test_diverge_traces_every_step_of_mjx_and_caches_it(tmp_path, capsys):

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import one_line
 from mjx_explorer.study import calibration_tables as ct
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,10 +47,4 @@ def test_validation_rows_count_every_start_of_a_maze_and_profile(tmp_path, capsy
     (ct.sensitivity_main, ["--confg", "x"], "--confg"),
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
-  try:
-    code = main(argv)
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
-  lines = capsys.readouterr().err.strip().splitlines()
-  assert len(lines) == 1 and flag in lines[0], lines
+  one_line.assert_one_line(main, argv, flag, capsys)

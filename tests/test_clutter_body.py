@@ -20,22 +20,6 @@ from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import scene as scene_lib
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
-STRAIGHT = """\
-name = "straight"
-channel_width = 0.045
-wall_thickness = 0.01
-wall_height = 0.04
-origin = [0.45, -0.1]
-heading = 90.0
-segments = [{{ line = 0.25 }}]
-
-[[clutter]]
-at = 0.04
-radius = 0.004
-length = 0.02
-angle = 0.0
-{extra}
-"""
 
 
 def _screw(**extra) -> maze_lib.Maze:
@@ -56,7 +40,7 @@ def _screw(**extra) -> maze_lib.Maze:
 def test_bad_screw_values_are_one_line_naming_file_and_field(tmp_path, capsys, extra, field,
                                                               message):
   path = tmp_path / "m.toml"
-  path.write_text(STRAIGHT.format(extra=extra))
+  path.write_text(peg_batch.STRAIGHT.format(extra=extra))
   code = cli.main(["validate", str(path)])
   err = capsys.readouterr().err
   assert code == 2, err
@@ -195,7 +179,7 @@ def test_a_heavier_or_rougher_screw_pushes_back_harder():
     paths = {}
     for name, extra in cases.items():
       paths[name] = f"{tmp}/{name}.toml"
-      __import__("pathlib").Path(paths[name]).write_text(STRAIGHT.format(extra=extra))
+      __import__("pathlib").Path(paths[name]).write_text(peg_batch.STRAIGHT.format(extra=extra))
     insts = [instances_lib.Instance(paths[n], seed=1) for n in cases]
     b = peg_batch.make(insts, duration=2.0)
   f = peg_batch.contact_trace(b, params_lib.as_arrays(params_lib.make("high")))[1]

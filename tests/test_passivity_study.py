@@ -5,6 +5,7 @@ passivity_tables.py and passivity_figure.py are their entry points)."""
 import numpy as np
 import pytest
 
+import one_line
 from mjx_explorer.config import UserError
 from mjx_explorer.study import passivity
 from mjx_explorer.viz import passivity as passivity_fig
@@ -34,13 +35,7 @@ def test_tables_refuse_a_results_file_without_the_tank_columns(tmp_path):
     (passivity_fig.main, ["--duration", "-1"], "--duration"),
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
-  try:
-    code = main(argv)
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
-  lines = capsys.readouterr().err.strip().splitlines()
-  assert len(lines) == 1 and flag in lines[0], lines
+  one_line.assert_one_line(main, argv, flag, capsys)
 
 
 def test_the_figure_runs_its_lanes_for_the_whole_duration(tmp_path):

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import one_line
 from mjx_explorer.study import estimators as est
 from mjx_explorer.study import tune
 from mjx_explorer.study import tune_compare as tc
@@ -129,13 +130,7 @@ def test_tuning_md_holds_the_comparison_tables_as_their_data_give():
 ])
 def test_the_command_line_refuses_bad_input_in_one_line(argv, flag, capsys):
   from mjx_explorer.study import tune_compare_run
-  try:
-    code = tune_compare_run.main(argv)
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
-  lines = capsys.readouterr().err.strip().splitlines()
-  assert len(lines) == 1 and flag in lines[0], lines
+  one_line.assert_one_line(tune_compare_run.main, argv, flag, capsys)
 
 
 def test_render_prints_the_tables_of_the_committed_comparison(capsys):

@@ -3,6 +3,7 @@ render.record and render.frames are tests/test_viz_paper.py's."""
 
 import pytest
 
+import one_line
 from mjx_explorer.viz import video
 
 
@@ -26,11 +27,7 @@ def test_the_requested_gl_wins_else_the_environment(monkeypatch):
 def test_bad_input_is_one_line_naming_it(argv, flag, capsys, tmp_path, monkeypatch):
   monkeypatch.setenv("MUJOCO_GL", "osmesa")  # choose_gl writes the process's environment
   monkeypatch.setenv("PYOPENGL_PLATFORM", "osmesa")
-  try:
-    code = video.main([*argv, "--out", str(tmp_path / "v.gif")])
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
+  assert one_line.exit_code(video.main, [*argv, "--out", str(tmp_path / "v.gif")]) == 2
   lines = [l for l in capsys.readouterr().err.strip().splitlines() if "error" in l]
   assert len(lines) == 1 and flag in lines[0], lines
   assert not (tmp_path / "v.gif").exists()

@@ -5,6 +5,7 @@ full scene's own 1 um sensitivity, and overflows always fail."""
 import numpy as np
 import pytest
 
+import one_line
 from mjx_explorer.study import equivalence as weq
 
 
@@ -65,10 +66,4 @@ def test_the_backend_study_compares_c_as_the_variant_of_mjx():
     (weq.backend_main, ["missing.toml", "--out", "/nonexistent/x"], "missing.toml"),
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
-  try:
-    code = main(argv)
-  except SystemExit as err:
-    code = err.code
-  assert code == 2
-  lines = capsys.readouterr().err.strip().splitlines()
-  assert len(lines) == 1 and flag in lines[0], lines
+  one_line.assert_one_line(main, argv, flag, capsys)
