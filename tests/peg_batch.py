@@ -47,9 +47,10 @@ class PegBatch(NamedTuple):
 
 
 def make(insts: Sequence[instances_lib.Instance], duration: float,
-         robot: str = "peg") -> PegBatch:
-  """The batch of ``insts`` in the one scene that holds them all."""
-  cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot=robot),
+         robot: str = "peg", **options) -> PegBatch:
+  """The batch of ``insts`` in the one scene that holds them all (``options``: the scene's,
+  ``scene.SceneConfig``)."""
+  cfg = rollout_lib.RolloutConfig(scene=instances_lib.scene_for(insts, robot=robot, **options),
                                   duration=duration)
   return PegBatch(cfg, scene_lib.put_model(cfg.scene), instances_lib.worlds(cfg.scene, insts),
                   instances_lib.keys(insts))

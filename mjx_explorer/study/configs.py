@@ -23,6 +23,7 @@ from mjx_explorer.planning import select
 from mjx_explorer.study import input_limits
 from mjx_explorer.world import catalog
 from mjx_explorer.world import limits
+from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
@@ -102,6 +103,9 @@ SWEEP: config_lib.Schema = {
     "instances": Field("int", REQUIRED, lo=1),
     "chunk": Field("int", None, lo=1, absent="instances (one batch)"),
     "robot": Field("choice", "panda", choices=ROBOTS),
+    "peg": Field("choice", "capsule", choices=robot_lib.PEG_SHAPES,
+                 unit="the peg's collision shape; prism: the paper's flat-ended cylinder "
+                      "(world/robot.py, docs/FIDELITY.md H12)"),
     "duration": Field("num", 60.0, positive=True, unit="s", **_DURATION),
     "planner": Field("choice", "paper", choices=PLANNERS),
     "backend": backend_field(),
@@ -179,6 +183,7 @@ class SweepConfig:
       ``"switch"`` the grid or params choose per instance through ``variant`` 0/1).
     window, window_every: the wall window (``WINDOW``).
     backend: the physics, ``"mjx"`` or ``"c"`` (``RolloutConfig.backend``).
+    peg: the peg's collision shape (``robot.PEG_SHAPES``, ``scene.SceneConfig.peg``).
     Then one attribute per world field of ``fields.TABLE`` (friction, solref_timeconst, ...,
     floor_gap): its ``[world]`` range (lo, hi), or None for the nominal (each maze's own for
     the family).
@@ -202,6 +207,7 @@ class SweepConfig:
   window: int = 0
   window_every: int = 20
   backend: str = "mjx"
+  peg: str = "capsule"
 
   @property
   def n_chunks(self) -> int:
@@ -237,7 +243,9 @@ class SweepConfig:
             **({"window": self.window, "window_every": self.window_every}
                if self.window else {}),
             # likewise: absent means MJX, the backend of every earlier sweep
-            **({"backend": self.backend} if self.backend != "mjx" else {})}
+            **({"backend": self.backend} if self.backend != "mjx" else {}),
+            # and absent means the capsule peg of every earlier sweep
+            **({"peg": self.peg} if self.peg != "capsule" else {})}
 
   @property
   def hash(self) -> str:
@@ -291,7 +299,7 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], source, c["planner"],
-      window=c["window"], window_every=c["window_every"], backend=c["backend"],
+      window=c["window"], window_every=c["window_every"], backend=c["backend"], peg=c["peg"],
       **{k: world[k] for k in WORLD_KEYS})
 
 

@@ -133,7 +133,7 @@ def dh_frame(a: float, d: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
   return pos, quat
 
 
-def _panda_body_xml(peg_conaffinity: int = 0) -> str:
+def _panda_body_xml(peg_conaffinity: int = 0, peg: str = "capsule") -> str:
   close = []
   lines = ['<body name="link0" childclass="panda">',
            '  <geom type="capsule" size="0.06" fromto="0 0 0.03 0 0 0.11"/>']
@@ -149,44 +149,77 @@ def _panda_body_xml(peg_conaffinity: int = 0) -> str:
       lines.append(f'  <geom type="capsule" size="{radius}" fromto="{_f(p0)} {_f(p1)}"/>')
     close.append("</body>")
   lines.append(f'<body name="flange" pos="0 0 {FLANGE_D}">')
-  lines.append(_peg_xml(PEG_MASS, z=PEG_RADIUS + PEG_HALF_LENGTH, conaffinity=peg_conaffinity))
+  lines.append(_peg_xml(PEG_MASS, z=PEG_RADIUS + PEG_HALF_LENGTH, conaffinity=peg_conaffinity,
+                        shape=peg))
   lines.append("</body>")
   lines.extend(close)
   lines.append("</body>")
   return "\n".join(lines)
 
 
-def _peg_xml(mass: float, z: float, conaffinity: int = 0) -> str:
-  """The peg body: a capsule along its local z, the tool centre point at its centre.
+PEG_SHAPES = ("capsule", "prism")
+"""The peg's collision shape. ``capsule`` (the default): radius ``PEG_RADIUS``, rounded ends,
+55 mm overall. ``prism``: the paper's flat-ended 30 x 55 mm cylinder as a convex
+``PRISM_SIDES``-gon prism mesh (MJX has no cylinder-box collision, but collides convex meshes
+with planes, boxes and capsules), its flats ``PEG_RADIUS`` from the axis. The prism's flat
+bottom meets a screw lying on the floor with its side, where the capsule's rounded end rides
+over it (docs/FIDELITY.md, H12)."""
+PRISM_SIDES = 16
+
+
+def prism_vertices(sides: int = PRISM_SIDES) -> np.ndarray:
+  """(2 sides, 3) vertices of the prism peg, m: a regular polygon whose flats lie
+  ``PEG_RADIUS`` from the axis, at z = +-(PEG_RADIUS + PEG_HALF_LENGTH) (55 mm overall)."""
+  ang = (np.arange(sides) + 0.5) * 2 * math.pi / sides
+  rim = PEG_RADIUS / math.cos(math.pi / sides)
+  h = PEG_RADIUS + PEG_HALF_LENGTH
+  ring = np.c_[rim * np.cos(ang), rim * np.sin(ang)]
+  return np.concatenate([np.c_[ring, -h * np.ones(sides)], np.c_[ring, h * np.ones(sides)]])
+
+
+def peg_asset_xml(shape: str = "capsule") -> str:
+  """The ``<asset>`` the peg needs: the prism's mesh, or nothing for the capsule."""
+  if shape not in PEG_SHAPES:
+    raise ValueError(f"peg: unknown peg shape {shape!r} (choose {' or '.join(PEG_SHAPES)})")
+  if shape == "capsule":
+    return ""
+  return f'<asset><mesh name="peg_prism" vertex="{_f(prism_vertices().ravel())}"/></asset>'
+
+
+def _peg_xml(mass: float, z: float, conaffinity: int = 0, shape: str = "capsule") -> str:
+  """The peg body: a capsule or prism (``PEG_SHAPES``) along its local z, the tool centre
+  point at its centre.
 
   ``conaffinity``: 0, or the floor's bit (``scene.FLOOR_BIT``) in a scene with a floor."""
+  geom = (f'type="capsule" size="{PEG_RADIUS} {PEG_HALF_LENGTH}"' if shape == "capsule"
+          else 'type="mesh" mesh="peg_prism"')
   return (
       f'<body name="peg" pos="0 0 {z}">\n'
       f'  <inertial pos="0 0 0" mass="{mass}" diaginertia="1e-5 1e-5 1e-5"/>\n'
-      f'  <geom name="peg" type="capsule" size="{PEG_RADIUS} {PEG_HALF_LENGTH}" '
+      f'  <geom name="peg" {geom} '
       f'contype="1" conaffinity="{conaffinity}" condim="3" '
       f'rgba="0.9 0.6 0.1 1" group="0"/>\n'
       f'  <site name="tcp" pos="0 0 0" size="0.004"/>\n'
       f'</body>')
 
 
-def panda(peg_conaffinity: int = 0) -> RobotSpec:
+def panda(peg_conaffinity: int = 0, peg: str = "capsule") -> RobotSpec:
   """The Franka Emika Panda with the paper's peg on its flange (7 torque-controlled joints)."""
   actuators = "\n".join(
       f'<motor name="tau{n}" joint="joint{n}" ctrlrange="{-t} {t}" ctrllimited="true"/>'
       for n, t in zip(range(1, 8), TAU_MAX))
   return RobotSpec(
-      kind="panda", body_xml=_panda_body_xml(peg_conaffinity), actuator_xml=actuators, n_dof=7,
+      kind="panda", body_xml=_panda_body_xml(peg_conaffinity, peg), actuator_xml=actuators, n_dof=7,
       has_rotation=True, tau_max=TAU_MAX, tau_rate_max=TAU_RATE_MAX, friction=GAZ_FRICTION)
 
 
-def floating_peg(f_max: float = 200.0, peg_conaffinity: int = 0) -> RobotSpec:
+def floating_peg(f_max: float = 200.0, peg_conaffinity: int = 0, peg: str = "capsule") -> RobotSpec:
   """The peg on three Cartesian slide joints (x, y, z): qpos is the tool centre point."""
   joints = "\n".join(
       f'  <joint name="slide_{ax}" type="slide" axis="{v}" damping="0"/>'
       for ax, v in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1")))
   body = (f'<body name="carriage">\n{joints}\n'
-          f'{_peg_xml(FLOATING_PEG_MASS, z=0.0, conaffinity=peg_conaffinity)}\n</body>')
+          f'{_peg_xml(FLOATING_PEG_MASS, z=0.0, conaffinity=peg_conaffinity, shape=peg)}\n</body>')
   actuators = "\n".join(
       f'<motor name="f{ax}" joint="slide_{ax}" ctrlrange="{-f_max} {f_max}" ctrllimited="true"/>'
       for ax in "xyz")
@@ -195,12 +228,15 @@ def floating_peg(f_max: float = 200.0, peg_conaffinity: int = 0) -> RobotSpec:
       has_rotation=False, tau_max=(f_max,) * 3, tau_rate_max=math.inf, friction=PEG_FRICTION)
 
 
-def get(kind: str, peg_conaffinity: int = 0) -> RobotSpec:
-  """``"panda"`` or ``"peg"``; ``peg_conaffinity``: the peg geom's (a scene's floor bit)."""
+def get(kind: str, peg_conaffinity: int = 0, peg: str = "capsule") -> RobotSpec:
+  """``"panda"`` or ``"peg"``; ``peg_conaffinity``: the peg geom's (a scene's floor bit);
+  ``peg``: its shape (``PEG_SHAPES``)."""
+  if peg not in PEG_SHAPES:
+    raise ValueError(f"peg: unknown peg shape {peg!r} (choose {' or '.join(PEG_SHAPES)})")
   if kind == "panda":
-    return panda(peg_conaffinity)
+    return panda(peg_conaffinity, peg)
   if kind == "peg":
-    return floating_peg(peg_conaffinity=peg_conaffinity)
+    return floating_peg(peg_conaffinity=peg_conaffinity, peg=peg)
   raise ValueError(f"robot: unknown robot {kind!r} (choose panda or peg)")
 
 

@@ -81,6 +81,8 @@ class SceneConfig:
     window_every: refresh period of the window, control steps.
     floor: whether the model has the floor geom (the maze's base plate, colliding with the
       peg): True where an instance sets ``floor_gap`` (``instances.scene_for``).
+    peg: the peg's collision shape, ``"capsule"`` (the default) or ``"prism"`` (the paper's
+      flat-ended cylinder as a convex mesh; ``robot.PEG_SHAPES``).
   """
 
   robot: str = "panda"
@@ -93,6 +95,7 @@ class SceneConfig:
   window: int = 0
   window_every: int = 20
   floor: bool = False
+  peg: str = "capsule"
 
   def __post_init__(self):
     if self.window < 0 or self.window_every < 1:
@@ -133,7 +136,8 @@ mass, inertia and floor drag, and the constants MuJoCo derives from mass (``mj_s
 
 def mjcf(config: SceneConfig) -> str:
   """The scene's MJCF: robot, parked wall slots and clutter slots."""
-  spec = robot_lib.get(config.robot, peg_conaffinity=FLOOR_BIT if config.floor else 0)
+  spec = robot_lib.get(config.robot, peg_conaffinity=FLOOR_BIT if config.floor else 0,
+                       peg=config.peg)
   walls = []
   for i in range(config.n_slots):
     if config.wall_geom == "capsule":
@@ -171,6 +175,7 @@ def mjcf(config: SceneConfig) -> str:
     <flag eulerdamp="disable"/>
   </option>
   {robot_lib.DEFAULTS_XML.format(armature=robot_lib.ARMATURE, contact=contact.defaults_xml())}
+  {robot_lib.peg_asset_xml(config.peg)}
   <worldbody>
     <light pos="0.5 0 1.5" dir="0 0 -1"/>
     {spec.body_xml}
