@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping
 
-from mjx_explorer.study import doc_tables
+from mjx_explorer.study import table_inputs
 
 
 def _num(v, fmt: str) -> str:
@@ -21,8 +21,8 @@ def runs_table(root: Path, meta: Mapping) -> str:
   ED, F_avg and dx_max."""
   lines = ["| maze | robot | payload error (kg) | profile | starts | outcome | CT (s) | ED (m) | "
            "F_avg (N) | dx_max (m) |", "|---|---|---:|---|---:|---|---:|---:|---:|---:|"]
-  for path in doc_tables._paths(root, meta):
-    data = doc_tables.read_json(path)
+  for path in table_inputs.paths(root, meta):
+    data = table_inputs.read_json(path)
     maze = Path(data["maze"]).stem
     for profile, entry in data["profiles"].items():
       s = entry.get("summary") or entry["instances"][0]
@@ -63,8 +63,8 @@ def _pm(mean_half: tuple[float, float], fmt: str) -> str:
 def sweep_rows(root: Path, meta: Mapping) -> list[tuple[str, dict]]:
   """(robot, row) of every row of the sweeps' results.csv(.gz) (``meta["data"]``:
   ``robot=path, ...``)."""
-  return [(robot, r) for robot, p in doc_tables.labelled(root, meta)
-          for r in doc_tables.read_csv(p)]
+  return [(robot, r) for robot, p in table_inputs.labelled(root, meta)
+          for r in table_inputs.read_csv(p)]
 
 
 def sweep_table(root: Path, meta: Mapping) -> str:
@@ -80,15 +80,15 @@ def sweep_table(root: Path, meta: Mapping) -> str:
   robots = list(dict.fromkeys(robot for robot, _ in rows))
   for robot in robots:
     for maze in mazes:
-      for prof in doc_tables.PROFILE_ORDER:
+      for prof in table_inputs.PROFILE_ORDER:
         sel = [r for rb, r in rows if rb == robot and Path(r["maze"]).stem == maze
-               and doc_tables.PROFILE_GAINS.get((doc_tables._num(r["k_max"]),
-                                                  doc_tables._num(r["k_min"]))) == prof]
+               and table_inputs.PROFILE_GAINS.get((table_inputs.num(r["k_max"]),
+                                                  table_inputs.num(r["k_min"]))) == prof]
         if not sel:
           continue
         ok = [r for r in sel if r["outcome"] == "success"]
-        num = lambda rs, c: [doc_tables._num(r[c]) for r in rs]
-        cells = [maze, robot, prof, str(len(sel)), doc_tables._rate(len(ok), len(sel)),
+        num = lambda rs, c: [table_inputs.num(r[c]) for r in rs]
+        cells = [maze, robot, prof, str(len(sel)), table_inputs.rate(len(ok), len(sel)),
                  str(sum(r["outcome"] == "error" for r in sel)),
                  str(sum(r["outcome"] == "timeout" for r in sel)),
                  _pm(_t95(num(ok, "ct")), ".1f"), _pm(_t95(num(sel, "ed")), ".3f"),
@@ -159,11 +159,11 @@ def aborts_table(root: Path, meta: Mapping) -> str:
         mz = maze_lib.load(root / spec)
         built[spec] = (mz, maze_lib.build(mz))
       mz, geom = built[spec]
-      for prof in doc_tables.PROFILE_ORDER:
+      for prof in table_inputs.PROFILE_ORDER:
         sel = [r for rb, r in rows if rb == robot and r["maze"] == spec
                and r["outcome"] == "error"
-               and doc_tables.PROFILE_GAINS.get((doc_tables._num(r["k_max"]),
-                                                  doc_tables._num(r["k_min"]))) == prof]
+               and table_inputs.PROFILE_GAINS.get((table_inputs.num(r["k_max"]),
+                                                  table_inputs.num(r["k_min"]))) == prof]
         if not sel:
           continue
         places = [abort_place(mz, geom, [float(r[f"x_final_{c}"]) for c in "xyz"])
@@ -179,6 +179,6 @@ def aborts_table(root: Path, meta: Mapping) -> str:
                  f"{near}/{len(sel)} [{100 * uniform:.0f} %]",
                  f"{1000 * np.median([p['inner'] for p in places]):.1f}",
                  f"{1000 * np.median([p['up'] for p in places]):.1f}",
-                 f"{np.median([doc_tables._num(r['n_bounces']) for r in sel]):g}"]
+                 f"{np.median([table_inputs.num(r['n_bounces']) for r in sel]):g}"]
         out.append("| " + " | ".join(cells) + " |")
   return "\n".join(out)
