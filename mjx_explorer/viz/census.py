@@ -22,6 +22,7 @@ from mjx_explorer.study import entry
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study.census import Case, brief, classify
 from mjx_explorer.viz import paper as paper_plots
+from mjx_explorer.viz import pyplot as pyplot_lib
 
 
 def cmd_examples(args) -> int:
@@ -109,7 +110,7 @@ def plot_cases(cases, results, traces, png, title=None) -> None:
   fig = paper_plots.trajectory_figure(instances_lib.geometry(cases[0].maze), tr, titles)
   fig.set_dpi(60)
   fig.savefig(png, dpi=60)
-  paper_plots._plt().close(fig)
+  pyplot_lib.pyplot().close(fig)
 
 
 def build_parser(prog: str = "census.py") -> entry.Parser:

@@ -8,8 +8,8 @@ from typing import Sequence
 import numpy as np
 
 from mjx_explorer.planning import modes as modes_lib
-from mjx_explorer.viz import paper
 from mjx_explorer.world import maze3d
+from mjx_explorer.viz import pyplot as pyplot_lib
 
 
 def trajectory_figure(geometry: maze3d.Geometry3, trace, titles: Sequence[str],
@@ -18,7 +18,7 @@ def trajectory_figure(geometry: maze3d.Geometry3, trace, titles: Sequence[str],
   peg's path coloured by FSM mode; bottom: height z against the distance along the centre
   line, the channel's floor and ceiling and the peg's centre. ``ends``: each instance's
   outcome time, s (the path after it is grey)."""
-  plt = paper._plt()
+  plt = pyplot_lib.pyplot()
   n = len(titles)
   fig, axes = plt.subplots(2, n, figsize=(5.2 * n, 8.0), squeeze=False,
                            gridspec_kw={"height_ratios": [3, 2]})

@@ -20,25 +20,10 @@ import numpy as np
 
 from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.world import maze as maze_lib
+from mjx_explorer.viz import pyplot as pyplot_lib
 
 MODE_COLOURS = modes_lib.COLOURS
 """Colour of each FSM mode, indexed by mode (``planning.modes``)."""
-
-
-def _plt():
-  try:
-    import os
-    import sys
-    import matplotlib
-    # Agg (files only) unless a backend was chosen: pyplot already imported, MPLBACKEND set
-    # (Jupyter's inline backend sets it), or running in a Jupyter kernel.
-    if ("matplotlib.pyplot" not in sys.modules and not os.environ.get("MPLBACKEND")
-        and "ipykernel" not in sys.modules):
-      matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-  except ImportError as err:  # pragma: no cover - depends on the install
-    raise RuntimeError("plotting needs matplotlib: pip install 'mjx-explorer[notebooks]'") from err
-  return plt
 
 
 def draw_maze(ax, geometry: maze_lib.Geometry) -> None:
@@ -112,7 +97,7 @@ def trajectory_figure(geometry: maze_lib.Geometry, trace, titles: Sequence[str],
   ``ends``: per instance the time of its outcome (metrics' ``duration``), s: the path after
   it is drawn grey and the time plot marks it (see ``draw_trajectory``).
   """
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   n = len(titles)
   fig, axes = plt.subplots(2, n, figsize=(5.2 * n, 8.5), squeeze=False,
                            gridspec_kw={"height_ratios": [3, 1]})
@@ -148,7 +133,7 @@ def save(fig, path, dpi: int = 110, close: bool = True) -> None:
   Path(path).parent.mkdir(parents=True, exist_ok=True)
   fig.savefig(path, dpi=dpi)
   if close:
-    _plt().close(fig)
+    pyplot_lib.pyplot().close(fig)
 
 
 def write_trajectory_plot(path: Path, geometry, trace, titles: Sequence[str],
@@ -279,7 +264,7 @@ def time_figure(trace, titles: Sequence[str],
     stiffness: (k_max, k_min) per instance; without it the stiffness row is left out.
     thresholds: (F_th_low, F_th_high, abort) lines on the force plot, or None.
   """
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   n = len(titles)
   rows = 3 if stiffness else 2
   fig, axes = plt.subplots(rows, n, figsize=(4.6 * n, 2.3 * rows + 0.6), squeeze=False,

@@ -19,12 +19,13 @@ from mjx_explorer.study import entry
 from mjx_explorer.study import passivity
 from mjx_explorer.study import summary
 from mjx_explorer.viz import paper as paper_plots
+from mjx_explorer.viz import pyplot as pyplot_lib
 
 
 def tank_figure(tr: dict, dt: float, maze: str, lanes=passivity.LANES):
   """Three panels over t: tank energy (mJ), port power F_ext . v (mW) and cumulative
   injection (mJ) of each lane while it runs; the injection the unit asks for (lane 0)."""
-  plt = paper_plots._plt()
+  plt = pyplot_lib.pyplot()
   fig, ax = plt.subplots(3, 1, figsize=(7.5, 7.0), sharex=True)
   for j, (label, _) in enumerate(lanes):
     live = ~tr["done"][:, j]

@@ -13,8 +13,8 @@ import dataclasses
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from mjx_explorer.viz import pyplot as pyplot_lib
 
-from mjx_explorer.viz.paper import _plt
 
 
 # ----------------------------------------------------------------------------- sweep plots
@@ -104,7 +104,7 @@ def success_heatmap(rows: Sequence[Mapping[str, Any]], x: str, y: str, ax=None,
   """Heat map of the success rate over two parameters (or ``maze``), each cell labelled
   ``rate`` and ``k/n``. Returns the ``SuccessGrid`` with its ``figure`` and ``image``
   (``image.get_array()`` holds the plotted rates, masked where a cell is empty)."""
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   grid = success_grid(rows, x, y, bins, max_levels)
   if ax is None:
     fig, ax = plt.subplots(figsize=(1.2 * len(grid.x_labels) + 2.6,
@@ -137,7 +137,7 @@ def success_by(rows: Sequence[Mapping[str, Any]], key: str, ax=None, bins: int =
                max_levels: int = 10):
   """Bar chart of the success rate per value of one column, with Wilson 95 % intervals."""
   from mjx_explorer.study import stats
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   labels, idx = levels(_column(rows, key), bins, max_levels)
   ok = np.array([str(r["outcome"]) == "success" for r in rows])
   if ax is None:
@@ -168,7 +168,7 @@ def distributions(rows: Sequence[Mapping[str, Any]], by: str | None = None,
                   max_levels: int = 6):
   """Histograms of metrics per group (``by``: a column such as ``maze``, ``profile`` or a
   grid parameter; None: all rows). CT counts successes only; non-finite values are left out."""
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   if by is None:
     labels, idx = ["all"], np.zeros(len(rows), int)
   else:
@@ -220,7 +220,7 @@ def tuning_curve(history, params: Sequence[str] | None = None, label: str | None
       ``grad_`` column); each is drawn relative to its first value.
     axes: (objective axes, parameter axes or None) to draw several runs on one figure.
   """
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   if isinstance(history, (str, bytes)) or hasattr(history, "__fspath__"):
     cols = read_history(history)
   elif isinstance(history, Mapping):
@@ -273,7 +273,7 @@ def before_after(table: Mapping[str, Mapping[str, float]], metrics: Sequence[str
     "objective", "success", "f_avg", "ct_success"), ax=None):
   """Grouped bars of metrics before/after tuning: ``table[label][metric]``, e.g.
   ``{"initial": {...}, "tuned": {...}}`` (``tune.TuneResult.evaluation["heldout"]``)."""
-  plt = _plt()
+  plt = pyplot_lib.pyplot()
   labels = list(table)
   fig, axes = plt.subplots(1, len(metrics), figsize=(2.6 * len(metrics), 3.0), squeeze=False)
   for ax, key in zip(axes[0], metrics):
