@@ -325,7 +325,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
           f"device(s), this replay runs on {here['count']} {here['backend']}: the floats, and "
           "so a contact-rich outcome, may differ", file=sys.stderr)
   met, trace = replay_lib.run_replay(rep, 20 if traced else 0, progress=not args.quiet)
-  names = results_lib.metric_columns()
+  names = results_lib.metric_columns(np.shape(met["x_final"])[-1])  # 3 in a 3-D maze
   cells = dict(zip(names, results_lib.metric_cells(met, 0)))
   before = {k: rep.row[k] for k in names}
   diff = {k: [before[k], cells[k]] for k in cells if cells[k] != before[k]}

@@ -119,3 +119,18 @@ def _write(tmp_path, text: str):
   path = tmp_path / f"c{abs(hash(text))}.toml"
   path.write_text(text)
   return path
+
+
+@pytest.mark.parametrize("shape", robot_lib.PEG_SHAPES)
+def test_the_manifest_records_the_shape_and_a_replay_compiles_it(shape, tmp_path):
+  """sweep.json holds the peg shape only where it is not the capsule (manifests of earlier
+  sweeps stay as they were), and the replay's scene is the sweep's."""
+  from mjx_explorer.study import replay  # noqa: PLC0415
+  from mjx_explorer.study import results  # noqa: PLC0415
+  text = (f'instances = 2\nrobot = "peg"\nduration = 1.0\npeg = "{shape}"\n'
+          '[world]\nmazes = ["l_corner"]\n')
+  config = configs.load_sweep(_write(tmp_path, text))
+  scene = sweep.scene_config(config, sweep.plan(config))
+  man = results.manifest(config, scene)
+  assert ("peg" in man["scene"]) is (shape != "capsule")
+  assert replay.scene_of(man, config) == scene

@@ -50,7 +50,7 @@ def load_replay(spec: str) -> Replay:
   man = results_lib.read_manifest(man_path)
   results_lib.check_inputs(man_path, man)  # a maze edited since: the row's world is gone
   config = parse_sweep(man["config"], str(man_path))
-  results, _ = results_lib.read_results(path)
+  results, _ = results_lib.read_results(path, dim=None)  # a 3-D sweep's header too
   if index not in results.lines:
     raise UserError(f"--replay {spec}: index {index} not in {path} ({len(results.lines)} rows)")
   row = dict(zip(results.header, results_lib.parse_line(results.lines[index])))
@@ -61,13 +61,18 @@ def load_replay(spec: str) -> Replay:
   values = tuple((k, float(np.float32(row[k]))) for k in params_lib.FIELDS)
   planned = instances_lib.Planned(index, inst, values, cell=int(row["cell"]),
                                   chunk=int(row["chunk"]))
+  return Replay(path, index, config, scene_of(man, config), planned, row, man.get("devices"))
+
+
+def scene_of(man: dict, config: SweepConfig) -> scene_lib.SceneConfig:
+  """The scene a sweep compiled, from its manifest (``results.manifest``'s ``scene``)."""
   s = man["scene"]
-  scene = scene_lib.SceneConfig(robot=s["robot"], n_walls=int(s["n_walls"]),
-                                n_clutter=int(s["n_clutter"]), window=config.window,
-                                window_every=config.window_every,  # a windowed sweep's too
-                                floor=bool(s.get("floor", False)),
-                                wall_geom=s.get("wall_geom", "capsule"))  # box: clutter
-  return Replay(path, index, config, scene, planned, row, man.get("devices"))
+  return scene_lib.SceneConfig(robot=s["robot"], n_walls=int(s["n_walls"]),
+                               n_clutter=int(s["n_clutter"]), window=config.window,
+                               window_every=config.window_every,  # a windowed sweep's too
+                               floor=bool(s.get("floor", False)),
+                               wall_geom=s.get("wall_geom", "capsule"),  # box: clutter
+                               peg=s.get("peg", "capsule"))
 
 
 def check_provenance(spec: str, man_path: Path, config: SweepConfig, row: dict[str, str],
