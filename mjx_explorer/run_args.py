@@ -9,6 +9,7 @@ import argparse
 from mjx_explorer import params as params_lib
 from mjx_explorer.planning import select
 from mjx_explorer.world import fields as fields_lib
+from mjx_explorer.world import robot as robot_lib
 
 
 def world_help(f: fields_lib.WorldField) -> str:
@@ -23,6 +24,9 @@ def add(p: argparse.ArgumentParser) -> None:
   p.add_argument("--maze", default="maze1", help="shipped maze name, a .toml path, or gen:SEED")
   p.add_argument("--profile", default="self-tuning", help="high, low, self-tuning or all")
   p.add_argument("--robot", default="panda", choices=["panda", "peg"])
+  p.add_argument("--peg", default="capsule", choices=list(robot_lib.PEG_SHAPES),
+                 help="the peg's collision shape: capsule, or prism (the paper's flat-ended "
+                      "cylinder as a convex mesh; docs/FIDELITY.md H12)")
   p.add_argument("--planner", default="paper", choices=select.RUN_CHOICES,
                  help="; ".join(f"{e.name}: {e.help}" for e in select.TABLE if e.run)
                       + " (default paper)")

@@ -134,3 +134,22 @@ def test_the_manifest_records_the_shape_and_a_replay_compiles_it(shape, tmp_path
   man = results.manifest(config, scene)
   assert ("peg" in man["scene"]) is (shape != "capsule")
   assert replay.scene_of(man, config) == scene
+
+
+def test_run_takes_the_shape_and_refuses_an_unknown_one(tmp_path, capsys, monkeypatch):
+  one_line.assert_one_line(cli.main, ["run", "--robot", "peg", "--peg", "cone",
+                                      "--out", str(tmp_path / "o")], "--peg", capsys)
+  assert not (tmp_path / "o").exists()
+  seen = {}
+
+  class Stop(Exception):
+    pass
+
+  def scene_for(instances, **options):  # records the scene run asks for, then stops
+    seen.update(options)
+    raise Stop
+  monkeypatch.setattr(instances_lib, "scene_for", scene_for)
+  with pytest.raises(Stop):
+    cli.main(["run", "--robot", "peg", "--peg", "prism", "--maze", "l_corner", "--no-plot",
+              "--quiet", "--out", str(tmp_path / "p")])
+  assert seen["peg"] == "prism" and seen["robot"] == "peg"
