@@ -38,6 +38,8 @@ def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
   one_line.assert_one_line(main, argv, flag, capsys)
 
 
+@pytest.mark.slow  # ~35 s; its lanes go through batches.make and a Runner, as the sweeps of
+# test_sweep / test_regression do; test_doc_tables re-renders its committed lanes (passivity-figure-lanes)
 def test_the_figure_runs_its_lanes_for_the_whole_duration(tmp_path):
   cfg, tr, rows = passivity.tank_lanes(duration=0.5)
   assert list(rows) == [label for label, _ in passivity.LANES]

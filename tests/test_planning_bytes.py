@@ -123,6 +123,8 @@ def test_the_lockstep_planner_step_reads_no_whole_history(planner):
   assert "f64[" not in shared_hlo
 
 
+@pytest.mark.slow  # ~40 s; the step-level bit identity (test_the_shared_index_reads_what_each_
+# instance_reads) and the text-identical regression oracles cover it in the default run
 def test_advance_with_one_lag_for_the_batch_equals_the_per_instance_lags():
   """``rollout.advance`` on a batched Params with one h and m: the ``instance_lags`` switch
   (``for_batch``) reads at the batch's index, the general path at each lane's; the same
