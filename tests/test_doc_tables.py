@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from mjx_explorer.study import doc_tables
+from mjx_explorer.study import table_inputs
 
 ROOT = Path(__file__).resolve().parents[1]
 METAS = doc_tables.metas(ROOT)
@@ -51,7 +52,7 @@ def test_fidelity_sections_through_the_registry(tmp_path):
 def test_generated_table_equals_its_data(meta):
   missing = [k for k in PROVENANCE if not meta.get(k)]
   assert not missing, f"{meta['name']}: meta lacks {missing}"
-  for p in doc_tables._paths(ROOT, meta):
+  for p in table_inputs.paths(ROOT, meta):
     assert p.is_file(), f"{meta['name']}: data {p} missing"
   assert doc_tables.read_written(meta, ROOT) == doc_tables.render(meta, ROOT), \
       f"{meta['doc']}: {meta['name']} differs from its data: run python scripts/doc_tables.py"

@@ -134,11 +134,11 @@ def test_the_command_line_refuses_bad_input_in_one_line(argv, flag, capsys):
 
 
 def test_render_prints_the_tables_of_the_committed_comparison(capsys):
-  from mjx_explorer.study import doc_tables
+  from mjx_explorer.study import table_inputs
   from mjx_explorer.study import tune_compare_run
   root = Path(__file__).resolve().parents[1] / "docs" / "tuning" / "compare_cpu"
   assert tune_compare_run.main(["render", str(root)]) == 0
   out = capsys.readouterr().out
-  runs = doc_tables.read_csv(root / "runs.csv.gz")
-  held = doc_tables.read_csv(root / "heldout.csv.gz")
+  runs = table_inputs.read_csv(root / "runs.csv.gz")
+  held = table_inputs.read_csv(root / "heldout.csv.gz")
   assert tc.compare_table(runs, held) in out and "| paper's values |" in out

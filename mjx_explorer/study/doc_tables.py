@@ -63,10 +63,7 @@ def write_section(doc: str | Path, name: str, text: str, prefix: str = PREFIX) -
 
 
 # ------------------------------------------------------------------------------ raw data
-# (``study.table_inputs``: the readers the renderers of other modules share)
-
-read_bytes, read_csv, read_json = inputs.read_bytes, inputs.read_csv, inputs.read_json
-labelled, _paths, _num, _mean = inputs.labelled, inputs.paths, inputs.num, inputs.mean
+# (``study.table_inputs``: the readers every renderer shares, here and in other modules)
 
 
 def _f(x: float, fmt: str) -> str:
@@ -75,28 +72,27 @@ def _f(x: float, fmt: str) -> str:
 
 # ----------------------------------------------------------------------------- renderers
 
-PROFILE_GAINS, PROFILE_ORDER = inputs.PROFILE_GAINS, inputs.PROFILE_ORDER
 
 
 def sweep_maze_profile(root: Path, meta: Mapping) -> str:
   """Per maze and profile of sweeps' results.csv(.gz): n, success with its Wilson 95 %
   interval (in %), aborts, timeouts, and CT, ED, F_avg (estimated), F_peak, dx_max as means
   over the successful runs."""
-  rows = [r for p in _paths(root, meta) for r in read_csv(p)]
+  rows = [r for p in inputs.paths(root, meta) for r in inputs.read_csv(p)]
   mazes = list(dict.fromkeys(r["maze"] for r in rows))
   head = ("maze", "profile", "n", "success [95 % CI]", "abort (60 N)", "timeout", "CT (s)",
           "ED (m)", "F_avg (N)", "F_peak (N)", "dx_max (m)")
   out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
   for maze in sorted(mazes):
-    for prof in PROFILE_ORDER:
+    for prof in inputs.PROFILE_ORDER:
       sel = [r for r in rows if r["maze"] == maze
-             and PROFILE_GAINS.get((_num(r["k_max"]), _num(r["k_min"]))) == prof]
+             and inputs.PROFILE_GAINS.get((inputs.num(r["k_max"]), inputs.num(r["k_min"]))) == prof]
       if not sel:
         continue
       ok = [r for r in sel if r["outcome"] == "success"]
       n, k = len(sel), len(ok)
       lo, hi = stats.wilson(k, n)
-      m = {c: _mean([_num(r[c]) for r in ok]) for c in ("ct", "ed", "f_avg", "f_peak", "dx_max")}
+      m = {c: inputs.mean([inputs.num(r[c]) for r in ok]) for c in ("ct", "ed", "f_avg", "f_peak", "dx_max")}
       cells = [maze, prof, str(n), f"{k}/{n} = {100 * k / n:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]",
                str(sum(r["outcome"] == "error" for r in sel)),
                str(sum(r["outcome"] == "timeout" for r in sel)),
@@ -110,17 +106,17 @@ def calibration_profiles(root: Path, meta: Mapping) -> str:
   """Per chosen candidate of a calibration's history.csv and profile: successes of the
   starts and the means over the successes of F_avg, dx_max, CT, ED (``study.calibrate``).
   ``meta["rows"]``: [candidate, label of its first row, label of the others]."""
-  history = read_csv(_paths(root, meta)[0])
+  history = inputs.read_csv(inputs.paths(root, meta)[0])
   maze = meta.get("maze", "maze1")
   head = ("scene", "maze", "profile", "success", "F_avg (N)", "dx_max (m)", "CT (s)", "ED (m)")
   out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
   for cand, first, rest in meta["rows"]:
     row = next(r for r in history if r["candidate"] == str(cand) and r["round"] == "0")
-    for i, p in enumerate(PROFILE_ORDER):
+    for i, p in enumerate(inputs.PROFILE_ORDER):
       cells = [first if i == 0 else rest, maze, p,
-               f"{int(_num(row[f'{p}_k']))}/{int(_num(row[f'{p}_n']))}",
-               _f(_num(row[f"{p}_f_avg"]), ".1f"), _f(_num(row[f"{p}_dx_max"]), ".3f"),
-               _f(_num(row[f"{p}_ct"]), ".1f"), _f(_num(row[f"{p}_ed"]), ".2f")]
+               f"{int(inputs.num(row[f'{p}_k']))}/{int(inputs.num(row[f'{p}_n']))}",
+               _f(inputs.num(row[f"{p}_f_avg"]), ".1f"), _f(inputs.num(row[f"{p}_dx_max"]), ".3f"),
+               _f(inputs.num(row[f"{p}_ct"]), ".1f"), _f(inputs.num(row[f"{p}_ed"]), ".2f")]
       out.append("| " + " | ".join(cells) + " |")
   return "\n".join(out)
 
@@ -129,10 +125,9 @@ def census_compare(root: Path, meta: Mapping) -> str:
   """The tables ``scripts/census.py compare`` prints (``study.census.compare_tables``) from
   the run's JSON (``rows``)."""
   from mjx_explorer.study import census  # noqa: PLC0415  (imports jax)
-  return census.compare_tables(read_json(_paths(root, meta)[0])["rows"])
+  return census.compare_tables(inputs.read_json(inputs.paths(root, meta)[0])["rows"])
 
 
-_rate = inputs.rate
 
 
 def census_compare_summary(root: Path, meta: Mapping) -> str:
@@ -140,23 +135,23 @@ def census_compare_summary(root: Path, meta: Mapping) -> str:
   success per variant, aborts / timeouts, per family, F_avg / CT / ED on the instances both
   variants complete; on the shipped mazes the successes of every profile."""
   from mjx_explorer.study import census  # noqa: PLC0415  (imports jax)
-  pair, _ = census.pairs(read_json(_paths(root, meta)[0])["rows"])
+  pair, _ = census.pairs(inputs.read_json(inputs.paths(root, meta)[0])["rows"])
   full = [v for v in pair.values() if len(v) == 2]
   gen = [v for v in full if v[0]["family"].startswith("gen") and v[0]["case"]["profile"] == "self-tuning"]
   shipped = [v for v in full if not v[0]["family"].startswith("gen")]
   both = [v for v in gen if v[0]["outcome"] == "success" and v[1]["outcome"] == "success"]
   ok = lambda sel, var: sum(v[var]["outcome"] == "success" for v in sel)
   cnt = lambda sel, var, o: sum(v[var]["outcome"] == o for v in sel)
-  mean = lambda var, key: _mean([_num(v[var][key]) for v in both])
+  mean = lambda var, key: inputs.mean([inputs.num(v[var][key]) for v in both])
   fa, fb = mean(0, "f_avg"), mean(1, "f_avg")
   lines = ["| | paper | robust |", "|---|---|---|",
-           f"| success (95 % Wilson CI) | {_rate(ok(gen, 0), len(gen))} | **{_rate(ok(gen, 1), len(gen))}** |",
+           f"| success (95 % Wilson CI) | {inputs.rate(ok(gen, 0), len(gen))} | **{inputs.rate(ok(gen, 1), len(gen))}** |",
            f"| aborts / timeouts | {cnt(gen, 0, 'error')} / {cnt(gen, 0, 'timeout')} | "
            f"{cnt(gen, 1, 'error')} / {cnt(gen, 1, 'timeout')} |"]
   for fam, label in (("gen-corner", "gen-corner (an L corner)"),
                      ("gen-smooth", "gen-smooth (lines and arcs)")):
     sel = [v for v in gen if v[0]["family"] == fam]
-    lines.append(f"| {label} | {_rate(ok(sel, 0), len(sel))} | {_rate(ok(sel, 1), len(sel))} |")
+    lines.append(f"| {label} | {inputs.rate(ok(sel, 0), len(sel))} | {inputs.rate(ok(sel, 1), len(sel))} |")
   lines += [f"| F_avg on the {len(both)} instances both complete (N) | {fa:.2f} | **{fb:.2f}** "
             f"({fb / fa:.2f} x the paper's) |",
             f"| CT / ED on those (s / m) | {mean(0, 'ct'):.2f} / {mean(0, 'ed'):.2f} | "
@@ -172,12 +167,12 @@ def census_examples(root: Path, meta: Mapping) -> str:
   per class, text added to the paper cell (``str.format`` of the paper variant's record)."""
   notes = meta.get("notes", {})
   lines = ["| class | instance | paper | robust | figure |", "|---|---|---|---|---|"]
-  for e in read_json(_paths(root, meta)[0]):
+  for e in inputs.read_json(inputs.paths(root, meta)[0]):
     cells = []
     for var in ("paper", "robust"):
       r = e[var]
-      cell = {"success": f"success, CT {_num(r['ct']):.1f} s",
-              "error": f"error at {_num(r['duration']):.1f} s"}.get(r["outcome"], r["outcome"])
+      cell = {"success": f"success, CT {inputs.num(r['ct']):.1f} s",
+              "error": f"error at {inputs.num(r['duration']):.1f} s"}.get(r["outcome"], r["outcome"])
       cells.append(cell + (notes.get(e["class"], "").format(**r) if var == "paper" else ""))
     lines.append(f"| {e['class']} | {e['case']['maze']}, {e['case']['profile']} | {cells[0]} | "
                  f"{cells[1]} | ![]({e['png']}) |")
@@ -192,16 +187,16 @@ def lane_metrics(root: Path, meta: Mapping) -> str:
   """The lanes of a figure's metrics JSON ({lane: metrics}, e.g. scripts/passivity_figure.py's):
   outcome, CT, F_avg, F_peak, injected energy, tank-limited share. ``meta["labels"]``: the
   lanes' labels in the table, in the JSON's order."""
-  lanes = read_json(_paths(root, meta)[0])
+  lanes = inputs.read_json(inputs.paths(root, meta)[0])
   labels = meta.get("labels") or list(lanes)
   lines = ["| lane | outcome | CT (s) | F_avg (N) | F_peak (N) | injected (mJ) | tank-limited steps |",
            "|---|---|---|---|---|---|---|"]
   for label, m in zip(labels, lanes.values(), strict=True):
     out = m["outcome"]
     out = OUTCOME_NAMES[out] if isinstance(out, int) else out
-    lines.append(f"| {label} | {out} | {_f(_num(m['ct']), '.3f')} | {_f(_num(m['f_avg']), '.2f')} | "
-                 f"{_f(_num(m['f_peak']), '.2f')} | {_f(1e3 * _num(m['e_injected']), '.3g')} | "
-                 f"{_f(100 * _num(m['limited_share']), '.2g')} % |")
+    lines.append(f"| {label} | {out} | {_f(inputs.num(m['ct']), '.3f')} | {_f(inputs.num(m['f_avg']), '.2f')} | "
+                 f"{_f(inputs.num(m['f_peak']), '.2f')} | {_f(1e3 * inputs.num(m['e_injected']), '.3g')} | "
+                 f"{_f(100 * inputs.num(m['limited_share']), '.2g')} % |")
   return "\n".join(lines)
 
 
@@ -211,14 +206,14 @@ def tune_history(root: Path, meta: Mapping) -> str:
   ``grad``, the exact one's for ``es``), the control steps whose non-finite reverse pass was
   cut, and the parameters the iteration evaluated (the columns between ``wall_s`` and the
   first ``grad_``)."""
-  rows = read_csv(_paths(root, meta)[0])
+  rows = inputs.read_csv(inputs.paths(root, meta)[0])
   cols = list(rows[0])
   names = [c for c in cols[cols.index("wall_s") + 1:] if not c.startswith("grad_")]
   head = ["iteration", "training objective", "training success", "steps cut"] + names
   out = ["| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
   for r in rows:
-    cells = [r["iteration"], _f(_num(r["objective"]), ".2f"), _f(_num(r["success"]), ".2f"),
-             r["cut_steps"]] + [_f(_num(r[n]), ".4g") for n in names]
+    cells = [r["iteration"], _f(inputs.num(r["objective"]), ".2f"), _f(inputs.num(r["success"]), ".2f"),
+             r["cut_steps"]] + [_f(inputs.num(r[n]), ".4g") for n in names]
     out.append("| " + " | ".join(cells) + " |")
   return "\n".join(out)
 
@@ -227,7 +222,7 @@ def report_tables(root: Path, meta: Mapping) -> str:
   """The Markdown tables of a command's own report, committed as it wrote it (e.g.
   ``mjx-explorer tune``'s report.md, whose evaluation exists nowhere else), copied verbatim
   in their order, a blank line between: the command's numbers, none retyped."""
-  return "\n\n".join(_markdown_tables(read_bytes(_paths(root, meta)[0]).decode("utf-8")))
+  return "\n\n".join(_markdown_tables(inputs.read_bytes(inputs.paths(root, meta)[0]).decode("utf-8")))
 
 
 def _markdown_tables(text: str) -> list[str]:
@@ -248,7 +243,7 @@ def _calibration(root: Path, meta: Mapping):
   from mjx_explorer.study import calibrate as cal  # noqa: PLC0415
   from mjx_explorer.study import calibrate_run  # noqa: PLC0415
   config = cal.parse(config_lib.read_toml(root / meta["config"]), meta["config"])
-  return config, calibrate_run.read_history(_paths(root, meta)[0])
+  return config, calibrate_run.read_history(inputs.paths(root, meta)[0])
 
 
 def calibration_report(root: Path, meta: Mapping) -> str:
@@ -273,7 +268,7 @@ def calibration_p_all(root: Path, meta: Mapping) -> str:
   for cand, label in meta["rows"]:
     i = int(np.flatnonzero(hist["candidate"] == int(cand))[0])
     lo, hi = calibrate_run.p_all_bounds(hist, i)
-    succ = [f"{int(hist[f'{p}_k'][i])}/{int(hist[f'{p}_n'][i])}" for p in PROFILE_ORDER]
+    succ = [f"{int(hist[f'{p}_k'][i])}/{int(hist[f'{p}_n'][i])}" for p in inputs.PROFILE_ORDER]
     lines.append(f"| {label} | {int(hist['high_n'][i])} | " + " | ".join(succ)
                  + f" | {hist['p_all'][i]:.2f} [{lo:.2f}, {hi:.2f}] |")
   return "\n".join(lines)
@@ -283,17 +278,17 @@ def maze_profile_cells(root: Path, meta: Mapping) -> str:
   """Chosen (maze, profile) cells of sweeps' results.csv(.gz) beside the paper's outcome:
   success with its Wilson 95 % interval, aborts, dx_max and F_avg means over the
   successes. ``meta["rows"]``: [label, maze, profile, the paper's outcome]."""
-  rows = [r for p in _paths(root, meta) for r in read_csv(p)]
+  rows = [r for p in inputs.paths(root, meta) for r in inputs.read_csv(p)]
   lines = ["| experiment | what the paper reports (one trial) | success [95 % CI] | aborts (60 N) | "
            "dx_max of the successes (m) | F_avg of the successes (N) |", "|---|---|---|---|---|---|"]
   for label, maze, prof, paper in meta["rows"]:
     sel = [r for r in rows if r["maze"] == maze
-           and PROFILE_GAINS.get((_num(r["k_max"]), _num(r["k_min"]))) == prof]
+           and inputs.PROFILE_GAINS.get((inputs.num(r["k_max"]), inputs.num(r["k_min"]))) == prof]
     ok = [r for r in sel if r["outcome"] == "success"]
-    lines.append(f"| {label} | {paper} | {_rate(len(ok), len(sel))} | "
+    lines.append(f"| {label} | {paper} | {inputs.rate(len(ok), len(sel))} | "
                  f"{sum(r['outcome'] == 'error' for r in sel)} | "
-                 f"{_f(_mean([_num(r['dx_max']) for r in ok]), '.3f')} | "
-                 f"{_f(_mean([_num(r['f_avg']) for r in ok]), '.1f')} |")
+                 f"{_f(inputs.mean([inputs.num(r['dx_max']) for r in ok]), '.3f')} | "
+                 f"{_f(inputs.mean([inputs.num(r['f_avg']) for r in ok]), '.1f')} |")
   return "\n".join(lines)
 
 
@@ -325,7 +320,7 @@ def bench_section(root: Path, meta: Mapping) -> str:
   import contextlib  # noqa: PLC0415
   import shlex  # noqa: PLC0415
   import tempfile  # noqa: PLC0415
-  data = read_json(_paths(root, meta)[0])
+  data = inputs.read_json(inputs.paths(root, meta)[0])
   report = _script("bench_report")
   report.BUSY_SAMPLES[:] = data.get("busy_before_rounds", [])
   if meta.get("bench_script") == "bench_stages":  # the per-stage table (issue 27 item 1)
@@ -356,7 +351,7 @@ def bench_programs(root: Path, meta: Mapping) -> str:
   scripts/benchmark.py --json): env-steps/s (median round) of the bare full-scene MJX step,
   the full explorer, the windowed explorer and MuJoCo C, each against the bare step and
   against MuJoCo C."""
-  data = read_json(_paths(root, meta)[0])
+  data = inputs.read_json(inputs.paths(root, meta)[0])
   r = next(r for r in data["rows"] if r["batch"] == int(meta["batch"]))
   c = r.get("mujoco_c", {}).get("env_steps_per_s")
   progs = [(f"bare MJX step, full scene ({r['n_walls']} slots)", r["bare"]["env_steps_per_s"]),
@@ -378,7 +373,7 @@ def bench_window_sizes(root: Path, meta: Mapping) -> str:
   --maze-sizes: the main row (the scene's wall slots, its mazes cycled) and one row per size
   (maze 1 cut into finer chords), each program timed side by side; the windowed explorer
   against the bare full-scene step by wall time and by CPU time."""
-  data = read_json(_paths(root, meta)[0])
+  data = inputs.read_json(inputs.paths(root, meta)[0])
   lines = ["| maze walls (slots of the full scene) | bare full | full explorer | windowed explorer | "
            "windowed / bare full (wall) | windowed / bare full (CPU time) |",
            "|---:|---:|---:|---:|---:|---:|"]
@@ -403,7 +398,7 @@ def bench_size_log(root: Path, meta: Mapping) -> str:
   scale = {"k": 1e3, "M": 1e6}
   lines = ["| maze walls | bare full env-steps/s | full explorer | windowed explorer | "
            "windowed / bare full |", "|---:|---:|---:|---:|---:|"]
-  for m in pat.finditer(read_bytes(_paths(root, meta)[0]).decode("utf-8")):
+  for m in pat.finditer(inputs.read_bytes(inputs.paths(root, meta)[0]).decode("utf-8")):
     g = m.groups()
     bare, win = float(g[2]) * scale[g[3]], float(g[6]) * scale[g[7]]
     lines.append(f"| {g[0]} | {g[2]} {g[3]} | {g[4]} {g[5]} | {g[6]} {g[7]} | {win / bare:.2f} |")
@@ -414,7 +409,7 @@ def bench_c_summary(root: Path, meta: Mapping) -> str:
   """scripts/bench_backend_c.py's rows in short: per batch the MJX explorer (full scene),
   the MJX explorer with its window, the C-backend explorer and bare MuJoCo C (median rounds),
   and the C backend against both MJX explorers."""
-  data = read_json(_paths(root, meta)[0])
+  data = inputs.read_json(inputs.paths(root, meta)[0])
   lines = ["| batch | MJX explorer (full scene) | MJX explorer, window K = "
            f"{data['rows'][0]['window']} | C-backend explorer | bare MuJoCo C (`Batch.step`) | "
            "C / MJX full | C / MJX window |", "|---:|---:|---:|---:|---:|---:|---:|"]

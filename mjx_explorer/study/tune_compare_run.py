@@ -22,7 +22,7 @@ from typing import Sequence
 import jax
 
 from mjx_explorer.config import UserError
-from mjx_explorer.study import doc_tables
+from mjx_explorer.study import table_inputs
 from mjx_explorer.study import entry
 from mjx_explorer.study import tune
 from mjx_explorer.study import tune_compare as tc
@@ -59,7 +59,7 @@ def read_meta(folder: Path) -> dict:
   path = folder / "meta.json"
   if not path.is_file():
     raise UserError(f"{path}: no such file (the folder of a 'run' of this command)")
-  return doc_tables.read_json(path)
+  return table_inputs.read_json(path)
 
 
 def cmd_run(args) -> int:
@@ -108,12 +108,12 @@ def cmd_render(args) -> int:
   meta = read_meta(out)
   names = meta["names"]
   if (out / "heldout.csv.gz").exists():
-    runs = doc_tables.read_csv(out / "runs.csv.gz")
-    held = doc_tables.read_csv(out / "heldout.csv.gz")
+    runs = table_inputs.read_csv(out / "runs.csv.gz")
+    held = table_inputs.read_csv(out / "heldout.csv.gz")
     print(tc.compare_table(runs, held), "\n")
     print(tc.tuned_table(held, names), "\n")
   if (out / "quality.csv.gz").exists():
-    print(tc.quality_table(doc_tables.read_csv(out / "quality.csv.gz"), names,
+    print(tc.quality_table(table_inputs.read_csv(out / "quality.csv.gz"), names,
                            meta["zeroth_pairs"], args.gammas or [meta["gamma"]], meta["delta"]))
   return 0
 
