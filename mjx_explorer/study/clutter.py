@@ -24,9 +24,9 @@ CONTACT = ("f_avg_contact", "contact_share")
 """H14's columns, shown after F_avg where a results table holds them."""
 
 
-def header(t=None) -> list[str]:
-  """The table's header; with the contact-time reading's columns where ``t`` holds them."""
-  if t is None or not has_contact(t):
+def header(t, contact: bool | None = None) -> list[str]:
+  """The table's header; ``contact``: with H14's columns (None: where ``t`` holds them)."""
+  if not (has_contact(t) if contact is None else contact):
     return list(HEADER)
   return [HEADER[0].replace("| F_avg (N) |", "| F_avg (N) | F_avg contact (N) | contact share |"),
           HEADER[1] + "---|---|"]

@@ -171,7 +171,7 @@ def clutter_table(root: Path, meta: Mapping) -> str:
   from mjx_explorer.study import clutter  # noqa: PLC0415
   tables = [(label, results_table(path)) for label, path in table_inputs.labelled(root, meta)]
   contact = all(clutter.has_contact(t) for _, t in tables)  # H14's columns where all hold them
-  lines = clutter.header(tables[0][1] if contact else None)
+  lines = clutter.header(tables[0][1], contact)
   for label, t in tables:
     lines += clutter.rows_of(label, t, contact)
   return "\n".join(lines)

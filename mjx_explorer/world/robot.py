@@ -167,6 +167,12 @@ over it (docs/FIDELITY.md, H12)."""
 PRISM_SIDES = 16
 
 
+def check_peg_shape(shape: str) -> None:
+  """Raises ValueError (one line) unless ``shape`` is one of ``PEG_SHAPES``."""
+  if shape not in PEG_SHAPES:
+    raise ValueError(f"peg: unknown peg shape {shape!r} (choose {' or '.join(PEG_SHAPES)})")
+
+
 def prism_vertices(sides: int = PRISM_SIDES) -> np.ndarray:
   """(2 sides, 3) vertices of the prism peg, m: a regular polygon whose flats lie
   ``PEG_RADIUS`` from the axis, at z = +-(PEG_RADIUS + PEG_HALF_LENGTH) (55 mm overall)."""
@@ -179,8 +185,7 @@ def prism_vertices(sides: int = PRISM_SIDES) -> np.ndarray:
 
 def peg_asset_xml(shape: str = "capsule") -> str:
   """The ``<asset>`` the peg needs: the prism's mesh, or nothing for the capsule."""
-  if shape not in PEG_SHAPES:
-    raise ValueError(f"peg: unknown peg shape {shape!r} (choose {' or '.join(PEG_SHAPES)})")
+  check_peg_shape(shape)
   if shape == "capsule":
     return ""
   return f'<asset><mesh name="peg_prism" vertex="{_f(prism_vertices().ravel())}"/></asset>'
@@ -231,8 +236,7 @@ def floating_peg(f_max: float = 200.0, peg_conaffinity: int = 0, peg: str = "cap
 def get(kind: str, peg_conaffinity: int = 0, peg: str = "capsule") -> RobotSpec:
   """``"panda"`` or ``"peg"``; ``peg_conaffinity``: the peg geom's (a scene's floor bit);
   ``peg``: its shape (``PEG_SHAPES``)."""
-  if peg not in PEG_SHAPES:
-    raise ValueError(f"peg: unknown peg shape {peg!r} (choose {' or '.join(PEG_SHAPES)})")
+  check_peg_shape(peg)
   if kind == "panda":
     return panda(peg_conaffinity, peg)
   if kind == "peg":
