@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from mjx_explorer.world import catalog
+from mjx_explorer.world import limits
 from mjx_explorer.world import maze as maze_lib
 
 W, T = 0.045, 0.01
@@ -50,7 +51,7 @@ def test_shipped_loads_validates_and_round_trips(name):
   geom = maze_lib.validate(m)
   assert maze_lib.parse(tomllib.loads(maze_lib.to_toml(m)), m.source) == m
   r = np.linalg.norm(geom.walls.reshape(-1, 2), axis=-1)
-  assert maze_lib.REACH[0] <= r.min() and r.max() <= maze_lib.REACH[1]
+  assert limits.REACH[0] <= r.min() and r.max() <= limits.REACH[1]
   assert len(geom.walls) <= 40  # SceneConfig.n_walls default
 
 

@@ -252,14 +252,14 @@ def test_generator_is_deterministic_per_seed_and_its_mazes_validate():
 
 @pytest.mark.parametrize("name", SHIPPED_3D)
 def test_scene_holds_the_slabs_the_peg_moves_free_on_the_axis_and_touches_the_walls(name):
-  """MuJoCo C with the maze's slabs in box wall slots (``scene.make_world`` -> ``scene3d``):
+  """MuJoCo C with the maze's slabs in box wall slots (``worlds.make_world`` -> ``scene3d``):
   the vertical peg (floating peg robot) on the centre line touches nothing, and moved to
   the wall (lateral w/2, at mid-piece) or to the floor or ceiling of a level piece it does."""
   import mujoco
-  from mjx_explorer.world import scene
+  from mjx_explorer.world import scene, worlds
   g = maze_lib.build(_load3(name))
   cfg = scene.SceneConfig(robot="peg", n_walls=64, wall_geom="box")
-  world = scene.make_world(cfg, g)
+  world = worlds.make_world(cfg, g)
   assert world.heading.shape == (3,) and world.exit.shape == (3,)
   mc = scene.c_model(cfg, world)
   dc = mujoco.MjData(mc)
@@ -286,13 +286,15 @@ def test_scene_holds_the_slabs_the_peg_moves_free_on_the_axis_and_touches_the_wa
 
 
 def test_scene_refuses_capsule_walls_and_floor_gap_for_3d():
-  from mjx_explorer.world import scene
+  from mjx_explorer.world import scene, worlds
   g = maze_lib.build(_load3("ramp"))
   with pytest.raises(ValueError, match="wall_geom"):
-    scene.make_world(scene.SceneConfig(robot="peg", n_walls=64), g)
+    worlds.make_world(scene.SceneConfig(robot="peg", n_walls=64), g)
   with pytest.raises(ValueError, match="floor_gap"):
-    scene.make_world(scene.SceneConfig(robot="peg", n_walls=64, wall_geom="box", floor=True),
-                     g, floor_gap=0.002)
+    worlds.make_world(scene.SceneConfig(robot="peg", n_walls=64, wall_geom="box", floor=True),
+                      g, floor_gap=0.002)
+  with pytest.raises(ValueError, match="scene3d"):  # the planar world is not built for it
+    scene.make_world(scene.SceneConfig(robot="peg", n_walls=64, wall_geom="box"), g)
 
 
 def test_trajectory_plot_of_a_3d_maze(tmp_path):

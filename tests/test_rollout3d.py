@@ -17,14 +17,14 @@ import pytest
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.world import maze as maze_lib
-from mjx_explorer.world import maze3d, scene
+from mjx_explorer.world import maze3d, scene, worlds
 
 
 def _run(name: str, duration: float, profile: str = "self-tuning"):
   geom = maze_lib.build(maze_lib.load(maze_lib.MAZE_DIR / "3d" / f"{name}.toml"))
   cfg_s = scene.SceneConfig(robot="peg", n_walls=16, wall_geom="box")
   cfg = rollout_lib.RolloutConfig(scene=cfg_s, duration=duration, trace_every=100)
-  worlds = scene.stack([scene.make_world(cfg_s, geom)])
+  worlds = scene.stack([worlds.make_world(cfg_s, geom)])
   res = jax.jit(lambda w, k: rollout_lib.rollout(cfg, scene.put_model(cfg_s), w,
                                                  params_lib.make(profile), k))(
       worlds, jax.random.split(jax.random.PRNGKey(0), 1))

@@ -22,6 +22,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.world import catalog
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import worlds as worlds_lib
 
 Generator = tuple[tuple[str, Any], ...]
 """Sorted keyword options of ``maze.generate`` for the ``gen:<seed>`` specs."""
@@ -48,12 +49,12 @@ class Instance:
 
   @property
   def contact(self) -> dict[str, float | None]:
-    """The contact keywords of ``scene.make_world`` (``fields.CONTACT_KEYS``)."""
+    """The contact keywords of ``worlds.make_world`` (``fields.CONTACT_KEYS``)."""
     return {k: getattr(self, k) for k in fields_lib.CONTACT_KEYS}
 
   @property
   def make_world_kwargs(self) -> dict[str, float | None]:
-    """Every keyword of ``scene.make_world`` it sets (``fields.MAKE_WORLD_KEYS``)."""
+    """Every keyword of ``worlds.make_world`` it sets (``fields.MAKE_WORLD_KEYS``)."""
     return {k: getattr(self, k) for k in fields_lib.MAKE_WORLD_KEYS}
 
   def geometry(self, generator: Generator = ()):
@@ -145,13 +146,17 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
                                n_clutter=clutter_slots(mazes, generator), **options)
 
 
+def world_of(config: scene_lib.SceneConfig, instance: Instance,
+             generator: Generator = ()) -> scene_lib.World:
+  """The world of one instance (numpy leaves, unbatched): planar or 3-D (``worlds``)."""
+  return worlds_lib.make_world(config, instance.geometry(generator), instance.lateral,
+                               instance.heading, **instance.make_world_kwargs)
+
+
 def worlds(config: scene_lib.SceneConfig, instances: Sequence[Instance],
            generator: Generator = ()) -> scene_lib.World:
   """Stacked worlds of a batch of instances."""
-  return scene_lib.stack([
-      scene_lib.make_world(config, i.geometry(generator), i.lateral, i.heading,
-                           **i.make_world_kwargs)
-      for i in instances])
+  return scene_lib.stack([world_of(config, i, generator) for i in instances])
 
 
 def world_error(config: scene_lib.SceneConfig, inst: Instance,

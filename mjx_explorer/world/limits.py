@@ -174,9 +174,11 @@ MAX_RISE = 0.25
 """m: the largest |rise| of one segment: the Panda's vertical reach band ``REACH_Z`` is 0.25 m
 high, so a larger rise leaves it (and a rise in mm is caught here)."""
 MAX_RISE_WHY = "the height band the Panda reaches with the peg vertical is 0.25 m"
+REACH = (0.30, 0.78)
+"""m: the planar distance from the Panda's base axis that every wall endpoint must keep."""
 REACH_Z = (0.05, 0.30)
 """m: the heights of the centre line (the peg's centre) of a 3-D maze. ``scene.solve_ik``
-with the peg vertical (``scene.ROT_DOWN``) reaches every planar radius of ``maze.REACH``
+with the peg vertical (``scene.ROT_DOWN``) reaches every planar radius of ``REACH``
 (0.30-0.78 m, at azimuths -70, 0 and 70 deg) for z in [0.05, 0.30] m; at z = 0.40 m the
 outer radius 0.78 m is no longer reached (tests/test_maze3d.py checks the shipped mazes by
 IK)."""

@@ -23,17 +23,13 @@ from typing import Any
 import numpy as np
 
 from mjx_explorer.world import limits
+from mjx_explorer.world import maze3d
+from mjx_explorer.world.maze_file import MazeError, check, header, no_extra, number
 
 MAZE_DIR = Path(__file__).resolve().parents[2] / "mazes"
-REACH = (0.30, 0.78)
-"""Planar distance from the Panda's base axis that every wall endpoint must keep, m."""
 KINDS = ("line", "arc", "corner")
 _TOP = ("name", "description", "channel_width", "wall_thickness", "wall_height", "origin",
         "heading", "floor_z", "arc_step", "segments", "clutter")
-
-
-class MazeError(ValueError):
-  """An invalid maze; the one-line message reads ``<file>: <field>: <what is wrong>``."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -136,70 +132,52 @@ class Geometry:
 
 # ----------------------------------------------------------------------------------- parsing
 
-def _check(ok: bool, source: str, field: str, msg: str) -> None:
-  if not ok:
-    raise MazeError(f"{source}: {field}: {msg}")
-
-
-def _num(table: dict, key: str, source: str, field: str, default: float | None = None) -> float:
-  _check(key in table or default is not None, source, field, "missing")
-  v = table.get(key, default)
-  ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-  _check(ok, source, field, f"must be a finite number, got {v!r}")
-  return float(v)
-
-
-def _no_extra(table: dict, allowed: tuple[str, ...], source: str, prefix: str) -> None:
-  extra = [k for k in table if k not in allowed]
-  _check(not extra, source, prefix + (extra[0] if extra else ""),
-         f"unknown field (expected {', '.join(allowed)})")
-
-
 def _segment(item: Any, i: int, source: str, w: float, t: float) -> Segment:
   f = f"segments[{i}]"
-  _check(isinstance(item, dict), source, f, "must be a table like { line = 0.2 }")
+  check(isinstance(item, dict), source, f, "must be a table like { line = 0.2 }")
   kinds = [k for k in KINDS if k in item]
   other = [k for k in item if k != "turn"]
-  _check(bool(kinds), source, f, (f"unknown segment kind {other[0]!r}" if other else
-                                  "no segment kind") + " (expected line, arc or corner)")
-  _check(len(kinds) == 1, source, f, f"one kind per segment, got {' and '.join(kinds)}")
+  check(bool(kinds), source, f, (f"unknown segment kind {other[0]!r}" if other else
+                                 "no segment kind") + " (expected line, arc or corner)")
+  check(len(kinds) == 1, source, f, f"one kind per segment, got {' and '.join(kinds)}")
   kind = kinds[0]
-  _no_extra(item, ("arc", "turn") if kind == "arc" else (kind,), source, f + ".")
-  v = _num(item, kind, source, f"{f}.{kind}")
+  no_extra(item, ("arc", "turn") if kind == "arc" else (kind,), source, f + ".")
+  v = number(item, kind, source, f"{f}.{kind}")
   if kind == "line":
-    _check(v > 0, source, f"{f}.line", f"must be > 0, got {v:g}")
+    check(v > 0, source, f"{f}.line", f"must be > 0, got {v:g}")
     return Segment("line", length=v)
   if kind == "corner":
-    _check(v != 0 and abs(v) <= 135, source, f"{f}.corner",
-           f"must be in [-135, 135] and != 0, got {v:g}")
+    check(v != 0 and abs(v) <= 135, source, f"{f}.corner",
+          f"must be in [-135, 135] and != 0, got {v:g}")
     return Segment("corner", turn=v)
-  turn = _num(item, "turn", source, f"{f}.turn")
-  _check(v > w / 2 + t, source, f"{f}.arc", f"radius must be > channel_width/2 + "
-         f"wall_thickness = {w / 2 + t:g} (else the inner wall folds), got {v:g}")
-  _check(0 < abs(turn) <= 180, source, f"{f}.turn", f"|turn| must be in (0, 180], got {turn:g}")
+  turn = number(item, "turn", source, f"{f}.turn")
+  check(v > w / 2 + t, source, f"{f}.arc", f"radius must be > channel_width/2 + "
+        f"wall_thickness = {w / 2 + t:g} (else the inner wall folds), got {v:g}")
+  check(0 < abs(turn) <= 180, source, f"{f}.turn", f"|turn| must be in (0, 180], got {turn:g}")
   return Segment("arc", length=v * math.radians(abs(turn)), radius=v, turn=turn)
 
 
 def _clutter(item: Any, i: int, source: str, w: float, length: float) -> Clutter:
   f = f"clutter[{i}]"
-  _check(isinstance(item, dict), source, f, "must be a table")
+  check(isinstance(item, dict), source, f, "must be a table")
   names = tuple(x.name for x in dataclasses.fields(Clutter))
-  _no_extra(item, names, source, f + ".")
+  no_extra(item, names, source, f + ".")
   defaults = Clutter(at=0.0)
   optional = ("mass", "friction")
-  c = Clutter(**{k: _num(item, k, source, f"{f}.{k}", None if k == "at" else getattr(defaults, k))
+  c = Clutter(**{k: number(item, k, source, f"{f}.{k}",
+                           None if k == "at" else getattr(defaults, k))
                  for k in names if k not in optional},
-              **{k: _num(item, k, source, f"{f}.{k}") for k in optional if k in item})
+              **{k: number(item, k, source, f"{f}.{k}") for k in optional if k in item})
   for k, problem in (("mass", limits.screw_mass_problem(c.mass)),
                      ("friction", limits.screw_friction_problem(c.friction))):
-    _check(problem is None, source, f"{f}.{k}", problem or "")
-  _check(0 <= c.at <= length, source, f"{f}.at",
-         f"must be in [0, {length:.4f}] (the maze length), got {c.at:g}")
-  _check(c.radius > 0, source, f"{f}.radius", f"must be > 0, got {c.radius:g}")
-  _check(c.length >= 0, source, f"{f}.length", f"must be >= 0, got {c.length:g}")
+    check(problem is None, source, f"{f}.{k}", problem or "")
+  check(0 <= c.at <= length, source, f"{f}.at",
+        f"must be in [0, {length:.4f}] (the maze length), got {c.at:g}")
+  check(c.radius > 0, source, f"{f}.radius", f"must be > 0, got {c.radius:g}")
+  check(c.length >= 0, source, f"{f}.length", f"must be >= 0, got {c.length:g}")
   reach = abs(c.offset) + c.length / 2 * abs(math.sin(math.radians(c.angle))) + c.radius
-  _check(reach <= w / 2, source, f"{f}.offset", f"screw reaches {reach:.4f} m from the centre "
-         f"line, beyond the channel half-width {w / 2:g} m")
+  check(reach <= w / 2, source, f"{f}.offset", f"screw reaches {reach:.4f} m from the centre "
+        f"line, beyond the channel half-width {w / 2:g} m")
   return c
 
 
@@ -207,35 +185,11 @@ def _versioned(data: dict, source: str) -> Any:
   """A table with a ``format`` key: 1 is this planar format (the key dropped, the same
   ``Maze`` as without it), 2 a 3-D maze (``maze3d.parse``)."""
   fmt = data["format"]
-  _check(isinstance(fmt, int) and not isinstance(fmt, bool) and fmt in (1, 2), source,
-         "format", f"must be 1 (planar) or 2 (3-D: world/maze3d.py), got {fmt!r}")
+  check(isinstance(fmt, int) and not isinstance(fmt, bool) and fmt in (1, 2), source,
+        "format", f"must be 1 (planar) or 2 (3-D: world/maze3d.py), got {fmt!r}")
   if fmt == 2:
-    from mjx_explorer.world import maze3d  # noqa: PLC0415 (maze3d builds on this module)
     return maze3d.parse(data, source)
   return parse({k: v for k, v in data.items() if k != "format"}, source)
-
-
-def _header(data: dict, source: str, dims: int) -> tuple[tuple[float, ...], float, float, list]:
-  """The centre line's start and options, as the planar (``dims`` 2) and the 3-D format
-  (3, ``maze3d.parse``) both write them: ``origin`` ([x, y] or [x, y, z], m), ``heading``
-  (deg, within one turn), ``arc_step`` (deg in (0, 90], default 15) and the ``segments``
-  array (a non-empty list, its items unparsed). Raises ``MazeError`` naming the field."""
-  _check("origin" in data, source, "origin", "missing")
-  xy = data["origin"]
-  what = "[x, y] in m" if dims == 2 else "[x, y, z] in m (a 3-D maze)"
-  _check(isinstance(xy, list) and len(xy) == dims, source, "origin", f"must be {what}, got {xy!r}")
-  origin = tuple(_num({"v": v}, "v", source, "origin") for v in xy)
-  heading = _num(data, "heading", source, "heading")
-  _check(abs(heading) <= limits.MAX_HEADING_TURNS, source, "heading",
-         f"must be in [-{limits.MAX_HEADING_TURNS:g}, {limits.MAX_HEADING_TURNS:g}] deg (one "
-         f"turn), got {heading:g}")
-  arc_step = _num(data, "arc_step", source, "arc_step", 15.0)
-  _check(0 < arc_step <= 90, source, "arc_step", f"must be in (0, 90], got {arc_step:g}")
-  items = data.get("segments")
-  _check(items is not None, source, "segments", "missing")
-  _check(isinstance(items, list) and len(items) > 0, source, "segments",
-         "must be a non-empty array")
-  return origin, heading, arc_step, items
 
 
 def parse(data: dict, source: str) -> Maze:
@@ -245,28 +199,28 @@ def parse(data: dict, source: str) -> Maze:
   3-D maze (``maze3d.Maze3``)."""
   if "format" in data:
     return _versioned(data, source)
-  _no_extra(data, _TOP, source, "")
-  _check("name" in data, source, "name", "missing")
+  no_extra(data, _TOP, source, "")
+  check("name" in data, source, "name", "missing")
   for key in ("name", "description"):
-    _check(isinstance(data.get(key, ""), str), source, key, "must be a string")
-  w, t, h = (_num(data, k, source, k) for k in ("channel_width", "wall_thickness", "wall_height"))
+    check(isinstance(data.get(key, ""), str), source, key, "must be a string")
+  w, t, h = (number(data, k, source, k) for k in ("channel_width", "wall_thickness", "wall_height"))
   for k, v in (("channel_width", w), ("wall_thickness", t), ("wall_height", h)):
-    _check(v > 0, source, k, f"must be > 0, got {v:g}")
+    check(v > 0, source, k, f"must be > 0, got {v:g}")
   # the limits before the segments, whose checks use them (an arc's radius vs a thick wall)
-  _check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
+  check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
   field, problem = limits.wall_problem(t, h) or ("", None)
-  _check(problem is None, source, field, problem or "")
-  origin, heading, arc_step, items = _header(data, source, 2)
-  floor_z = _num(data, "floor_z", source, "floor_z", 0.10)
+  check(problem is None, source, field, problem or "")
+  origin, heading, arc_step, items = header(data, source, 2)
+  floor_z = number(data, "floor_z", source, "floor_z", 0.10)
   segs = tuple(_segment(item, i, source, w, t) for i, item in enumerate(items))
   for i, s in enumerate(segs):
     inner = 0 < i < len(segs) - 1 and "corner" not in (segs[i - 1].kind, segs[i + 1].kind)
-    _check(s.kind != "corner" or inner, source, f"segments[{i}]",
-           "a corner must sit between two lines or arcs")
+    check(s.kind != "corner" or inner, source, f"segments[{i}]",
+          "a corner must sit between two lines or arcs")
   items = data.get("clutter", [])
-  _check(isinstance(items, list), source, "clutter", "must be an array of tables ([[clutter]])")
-  _check(len(items) <= limits.MAX_CLUTTER, source, "clutter",
-         f"{len(items)} screws, more than {limits.MAX_CLUTTER} (one scene slot each)")
+  check(isinstance(items, list), source, "clutter", "must be an array of tables ([[clutter]])")
+  check(len(items) <= limits.MAX_CLUTTER, source, "clutter",
+        f"{len(items)} screws, more than {limits.MAX_CLUTTER} (one scene slot each)")
   length = sum(s.length for s in segs)
   clutter = tuple(_clutter(item, i, source, w, length) for i, item in enumerate(items))
   maze = Maze(data["name"], data.get("description", ""), w, t, h, origin, heading, segs,
@@ -298,8 +252,8 @@ def load_shipped(name: str) -> Maze:
   """A shipped maze by name (``"maze1"``), or a maze file by path."""
   if name in shipped_names():
     return load(MAZE_DIR / f"{name}.toml")
-  _check(Path(name).is_file(), name, "name", f"unknown maze (known: "
-         f"{', '.join(shipped_names())}; or give the path of a .toml file)")
+  check(Path(name).is_file(), name, "name", f"unknown maze (known: "
+        f"{', '.join(shipped_names())}; or give the path of a .toml file)")
   return load(name)
 
 
@@ -367,7 +321,6 @@ def build(maze: Maze) -> Geometry:
   """Centre line, walls, exit and clutter of a (valid) maze; see ``Geometry`` (a 3-D maze:
   ``maze3d.build``)."""
   if getattr(maze, "format", 1) == 2:
-    from mjx_explorer.world import maze3d  # noqa: PLC0415
     return maze3d.build(maze)
   w, t = maze.channel_width, maze.wall_thickness
   pts, ids, h_exit = _centerline(maze)
@@ -452,38 +405,37 @@ def validate(maze: Maze) -> Geometry:
 
   No joint of the polyline may turn by more than 150 deg (a corner next to a coarse arc), the
   channel must not cross or crowd itself (``_self_intersection``), and every wall endpoint must
-  keep ``REACH[0] <= r <= REACH[1]`` m from the Panda's base axis. A 3-D maze:
+  keep ``limits.REACH[0] <= r <= limits.REACH[1]`` m from the Panda's base axis. A 3-D maze:
   ``maze3d.validate``.
   """
   if getattr(maze, "format", 1) == 2:
-    from mjx_explorer.world import maze3d  # noqa: PLC0415
     return maze3d.validate(maze)
   problem = limits.channel_problem(maze.channel_width)
-  _check(problem is None, maze.source, "channel_width", problem or "")
+  check(problem is None, maze.source, "channel_width", problem or "")
   field, problem = limits.wall_problem(maze.wall_thickness, maze.wall_height) or ("", None)
-  _check(problem is None, maze.source, field, problem or "")
+  check(problem is None, maze.source, field, problem or "")
   n = limits.pieces([s.turn for s in maze.segments if s.kind == "arc"], maze.arc_step,
                     sum(s.kind == "line" for s in maze.segments))
-  _check(n <= limits.MAX_PIECES, maze.source, "arc_step", f"{maze.arc_step:g} deg makes {n} "
-         f"centre-line pieces, more than {limits.MAX_PIECES} ({limits.MAX_WALLS} walls): "
-         "raise arc_step")
+  check(n <= limits.MAX_PIECES, maze.source, "arc_step", f"{maze.arc_step:g} deg makes {n} "
+        f"centre-line pieces, more than {limits.MAX_PIECES} ({limits.MAX_WALLS} walls): "
+        "raise arc_step")
   geom = build(maze)
   d = np.diff(geom.centerline, axis=0)
   cos = np.sum(d[:-1] * d[1:], -1) / np.prod(np.linalg.norm([d[:-1], d[1:]], axis=-1), 0)
   sharp = np.flatnonzero(cos < math.cos(math.radians(150.0)))
-  _check(not len(sharp), maze.source, f"segments[{geom.piece_segment[sharp[0] + 1]}]" if
-         len(sharp) else "", "the path turns by more than 150 deg at one point (lower arc_step)")
+  check(not len(sharp), maze.source, f"segments[{geom.piece_segment[sharp[0] + 1]}]" if
+        len(sharp) else "", "the path turns by more than 150 deg at one point (lower arc_step)")
   pair = _self_intersection(maze, geom)
-  _check(pair is None, maze.source, "segments",
-         f"path intersects itself (segment {pair[0]} and segment {pair[1]})" if pair else "")
+  check(pair is None, maze.source, "segments",
+        f"path intersects itself (segment {pair[0]} and segment {pair[1]})" if pair else "")
   ends = geom.walls.reshape(-1, 2, 2)
   r = np.linalg.norm(ends, axis=-1)
-  out = np.argwhere((r < REACH[0]) | (r > REACH[1]))
+  out = np.argwhere((r < limits.REACH[0]) | (r > limits.REACH[1]))
   k, e = out[0] if len(out) else (0, 0)
   field = f"segments[{geom.wall_segment[k]}]" if geom.wall_segment[k] >= 0 else "origin"
   x, y = ends[k, e]
-  _check(not len(out), maze.source, field, f"point ({x:.2f}, {y:.2f}) outside the Panda's "
-         f"reach ({REACH[0]:.2f} m <= r <= {REACH[1]:.2f} m from the base axis)")
+  check(not len(out), maze.source, field, f"point ({x:.2f}, {y:.2f}) outside the Panda's "
+        f"reach ({limits.REACH[0]:.2f} m <= r <= {limits.REACH[1]:.2f} m from the base axis)")
   return geom
 
 

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from mjx_explorer.world import limits
-from mjx_explorer.world import maze as maze_lib
+from mjx_explorer.world.maze_file import MazeError, check, header, no_extra, number
 
 FORMAT = 2
 """The maze file format of 3-D mazes (``format = 2``); planar files have none (or 1)."""
@@ -53,9 +53,6 @@ _TOP = ("format", "name", "description", "channel_width", "channel_height", "wal
         "origin", "heading", "arc_step", "segments")
 SLAB_KINDS = ("left", "right", "floor", "ceiling", "cap")
 """``Geometry3.slab_kind`` values index this tuple."""
-
-MazeError = maze_lib.MazeError
-_check, _num, _no_extra = maze_lib._check, maze_lib._num, maze_lib._no_extra
 
 
 @dataclasses.dataclass(frozen=True)
@@ -159,43 +156,43 @@ def is_3d(obj: Any) -> bool:
 
 def _segment(item: Any, i: int, source: str, w: float, h: float, t: float) -> Segment3:
   f = f"segments[{i}]"
-  _check(isinstance(item, dict), source, f, "must be a table like { line = 0.2, rise = 0.05 }")
+  check(isinstance(item, dict), source, f, "must be a table like { line = 0.2, rise = 0.05 }")
   kinds = [k for k in KINDS if k in item]
   other = [k for k in item if k not in ("turn", "rise")]
-  _check(bool(kinds), source, f, (f"unknown segment kind {other[0]!r}" if other else
-                                  "no segment kind") + " (expected line, arc, corner or shaft)")
-  _check(len(kinds) == 1, source, f, f"one kind per segment, got {' and '.join(kinds)}")
+  check(bool(kinds), source, f, (f"unknown segment kind {other[0]!r}" if other else
+                                 "no segment kind") + " (expected line, arc, corner or shaft)")
+  check(len(kinds) == 1, source, f, f"one kind per segment, got {' and '.join(kinds)}")
   kind = kinds[0]
   allowed = {"line": ("line", "rise"), "arc": ("arc", "turn", "rise"), "corner": ("corner",),
              "shaft": ("shaft",)}[kind]
-  _no_extra(item, allowed, source, f + ".")
-  v = _num(item, kind, source, f"{f}.{kind}")
-  rise = _num(item, "rise", source, f"{f}.rise", 0.0) if "rise" in allowed else 0.0
+  no_extra(item, allowed, source, f + ".")
+  v = number(item, kind, source, f"{f}.{kind}")
+  rise = number(item, "rise", source, f"{f}.rise", 0.0) if "rise" in allowed else 0.0
   if kind == "shaft":
     least = h + 2 * t
-    _check(abs(v) >= least, source, f"{f}.shaft", f"|rise| must be >= channel_height + 2 "
-           f"wall_thickness = {least:g} m ({limits.MIN_SHAFT_RISE_WHY}), got {v:g}")
-    _check(abs(v) <= limits.MAX_RISE, source, f"{f}.shaft",
-           f"|rise| must be <= {limits.MAX_RISE:g} m ({limits.MAX_RISE_WHY}), got {v:g}")
+    check(abs(v) >= least, source, f"{f}.shaft", f"|rise| must be >= channel_height + 2 "
+          f"wall_thickness = {least:g} m ({limits.MIN_SHAFT_RISE_WHY}), got {v:g}")
+    check(abs(v) <= limits.MAX_RISE, source, f"{f}.shaft",
+          f"|rise| must be <= {limits.MAX_RISE:g} m ({limits.MAX_RISE_WHY}), got {v:g}")
     return Segment3("shaft", rise=v)
   if kind == "corner":
-    _check(v != 0 and abs(v) <= 135, source, f"{f}.corner",
-           f"must be in [-135, 135] and != 0, got {v:g}")
+    check(v != 0 and abs(v) <= 135, source, f"{f}.corner",
+          f"must be in [-135, 135] and != 0, got {v:g}")
     return Segment3("corner", turn=v)
   if kind == "line":
-    _check(v > 0, source, f"{f}.line", f"must be > 0, got {v:g}")
+    check(v > 0, source, f"{f}.line", f"must be > 0, got {v:g}")
     seg = Segment3("line", run=v, rise=rise)
   else:
-    turn = _num(item, "turn", source, f"{f}.turn")
-    _check(v > w / 2 + t, source, f"{f}.arc", f"radius must be > channel_width/2 + "
-           f"wall_thickness = {w / 2 + t:g} (else the inner wall folds), got {v:g}")
-    _check(0 < abs(turn) <= 180, source, f"{f}.turn",
-           f"|turn| must be in (0, 180], got {turn:g}")
+    turn = number(item, "turn", source, f"{f}.turn")
+    check(v > w / 2 + t, source, f"{f}.arc", f"radius must be > channel_width/2 + "
+          f"wall_thickness = {w / 2 + t:g} (else the inner wall folds), got {v:g}")
+    check(0 < abs(turn) <= 180, source, f"{f}.turn",
+          f"|turn| must be in (0, 180], got {turn:g}")
     seg = Segment3("arc", run=v * math.radians(abs(turn)), radius=v, turn=turn, rise=rise)
-  _check(abs(rise) <= limits.MAX_RISE, source, f"{f}.rise",
-         f"|rise| must be <= {limits.MAX_RISE:g} m ({limits.MAX_RISE_WHY}), got {rise:g}")
+  check(abs(rise) <= limits.MAX_RISE, source, f"{f}.rise",
+        f"|rise| must be <= {limits.MAX_RISE:g} m ({limits.MAX_RISE_WHY}), got {rise:g}")
   problem = limits.slope_problem(seg.slope, h)
-  _check(problem is None, source, f"{f}.rise", problem or "")
+  check(problem is None, source, f"{f}.rise", problem or "")
   return seg
 
 
@@ -206,34 +203,34 @@ def _level(s: Segment3) -> bool:
 def parse(data: dict, source: str) -> Maze3:
   """A validated ``Maze3`` from a parsed ``format = 2`` TOML table; raises ``MazeError``
   naming the source and the field."""
-  _no_extra(data, _TOP, source, "")
+  no_extra(data, _TOP, source, "")
   fmt = data.get("format")
-  _check(isinstance(fmt, int) and not isinstance(fmt, bool) and fmt == FORMAT, source,
-         "format", f"must be {FORMAT} for a 3-D maze, got {fmt!r}")
-  _check("name" in data, source, "name", "missing")
+  check(isinstance(fmt, int) and not isinstance(fmt, bool) and fmt == FORMAT, source,
+        "format", f"must be {FORMAT} for a 3-D maze, got {fmt!r}")
+  check("name" in data, source, "name", "missing")
   for key in ("name", "description"):
-    _check(isinstance(data.get(key, ""), str), source, key, "must be a string")
-  w, h, t = (_num(data, k, source, k) for k in ("channel_width", "channel_height",
-                                                 "wall_thickness"))
-  _check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
-  _check(limits.channel_height_problem(h) is None, source, "channel_height",
-         limits.channel_height_problem(h))
+    check(isinstance(data.get(key, ""), str), source, key, "must be a string")
+  w, h, t = (number(data, k, source, k) for k in ("channel_width", "channel_height",
+                                                   "wall_thickness"))
+  check(limits.channel_problem(w) is None, source, "channel_width", limits.channel_problem(w))
+  check(limits.channel_height_problem(h) is None, source, "channel_height",
+        limits.channel_height_problem(h))
   field, problem = limits.wall_problem(t, limits.MIN_WALL_HEIGHT) or ("", None)
-  _check(problem is None, source, field, problem or "")
-  origin, heading, arc_step, items = maze_lib._header(data, source, 3)
+  check(problem is None, source, field, problem or "")
+  origin, heading, arc_step, items = header(data, source, 3)
   segs = tuple(_segment(item, i, source, w, h, t) for i, item in enumerate(items))
-  _check(segs[0].kind == "line" and segs[0].rise == 0.0, source, "segments[0]",
-         "must be a level line (the peg starts on it)")
-  _check(segs[-1].kind in ("line", "arc"), source, f"segments[{len(segs) - 1}]",
-         "must be a line or an arc (the exit)")
+  check(segs[0].kind == "line" and segs[0].rise == 0.0, source, "segments[0]",
+        "must be a level line (the peg starts on it)")
+  check(segs[-1].kind in ("line", "arc"), source, f"segments[{len(segs) - 1}]",
+        "must be a line or an arc (the exit)")
   for i, s in enumerate(segs):
     nb = (segs[i - 1], segs[i + 1]) if 0 < i < len(segs) - 1 else None
     if s.kind == "corner":
-      _check(nb is not None and all(_level(x) for x in nb), source, f"segments[{i}]",
-             "a corner must sit between two level lines or arcs")
+      check(nb is not None and all(_level(x) for x in nb), source, f"segments[{i}]",
+            "a corner must sit between two level lines or arcs")
     if s.kind == "shaft":
-      _check(nb is not None and all(x.kind == "line" for x in nb), source, f"segments[{i}]",
-             "a shaft must sit between two lines (level or ramps)")
+      check(nb is not None and all(x.kind == "line" for x in nb), source, f"segments[{i}]",
+            "a shaft must sit between two lines (level or ramps)")
   maze = Maze3(data["name"], data.get("description", ""), w, h, t, origin, heading, segs,
                arc_step, source)
   validate(maze)
@@ -430,50 +427,50 @@ def validate(maze: Maze3) -> Geometry3:
   Slab budget (``limits.MAX_WALLS`` scene slots), no joint turning by more than 150 deg, a
   straight piece between two sharp (> 45 deg) turns at least c = max(w, H) + 2 t long (else
   its walls fold), no self-intersection (``_self_intersection``), every slab corner within
-  ``maze.REACH`` of the Panda's base axis in plan and every centre-line point within
+  ``limits.REACH`` of the Panda's base axis in plan and every centre-line point within
   ``limits.REACH_Z`` in height (``scene.solve_ik`` reaches them with the peg vertical).
   """
   src, w, hh, t = maze.source, maze.channel_width, maze.channel_height, maze.wall_thickness
   n_pieces = sum(math.ceil(abs(s.turn) / maze.arc_step - 1e-9) if s.kind == "arc" else
                  int(s.kind != "corner") for s in maze.segments)
-  _check(4 * n_pieces + 1 <= limits.MAX_WALLS, src, "arc_step", f"{maze.arc_step:g} deg makes "
-         f"{n_pieces} centre-line pieces, {4 * n_pieces + 1} slabs, more than "
-         f"{limits.MAX_WALLS} scene slots: raise arc_step")
+  check(4 * n_pieces + 1 <= limits.MAX_WALLS, src, "arc_step", f"{maze.arc_step:g} deg makes "
+        f"{n_pieces} centre-line pieces, {4 * n_pieces + 1} slabs, more than "
+        f"{limits.MAX_WALLS} scene slots: raise arc_step")
   geom = build(maze)
   dvec = np.diff(geom.centerline, axis=0)
   dvec /= np.linalg.norm(dvec, axis=-1, keepdims=True)
   cos = np.sum(dvec[:-1] * dvec[1:], -1)
   sharp = np.flatnonzero(cos < math.cos(math.radians(150.0)))
-  _check(not len(sharp), src, f"segments[{geom.piece_segment[sharp[0] + 1]}]" if len(sharp)
-         else "", "the path turns by more than 150 deg at one point (lower arc_step)")
+  check(not len(sharp), src, f"segments[{geom.piece_segment[sharp[0] + 1]}]" if len(sharp)
+        else "", "the path turns by more than 150 deg at one point (lower arc_step)")
   c = max(w, hh) + 2 * t
   turns = np.concatenate([[0.0], np.degrees(np.arccos(np.clip(cos, -1, 1))), [0.0]])
   piece_len = np.diff(geom.centerline_s)
   for k in np.flatnonzero((turns[:-1] > 45) & (turns[1:] > 45) & (piece_len < c)):
-    _check(False, src, f"segments[{geom.piece_segment[k]}]", f"{piece_len[k]:.4f} m between "
-           f"two sharp turns, shorter than max(channel_width, channel_height) + 2 "
-           f"wall_thickness = {c:g} m (its walls fold into the channel)")
+    check(False, src, f"segments[{geom.piece_segment[k]}]", f"{piece_len[k]:.4f} m between "
+          f"two sharp turns, shorter than max(channel_width, channel_height) + 2 "
+          f"wall_thickness = {c:g} m (its walls fold into the channel)")
   pair = _self_intersection(maze, geom)
-  _check(pair is None, src, "segments",
-         f"path intersects itself (segment {pair[0]} and segment {pair[1]})" if pair else "")
+  check(pair is None, src, "segments",
+        f"path intersects itself (segment {pair[0]} and segment {pair[1]})" if pair else "")
   corners = slab_corners(geom.slabs)
   r = np.linalg.norm(corners[..., :2], axis=-1).max(-1), np.linalg.norm(corners[..., :2],
                                                                           axis=-1).min(-1)
-  out = np.flatnonzero((r[1] < maze_lib.REACH[0]) | (r[0] > maze_lib.REACH[1]))
+  out = np.flatnonzero((r[1] < limits.REACH[0]) | (r[0] > limits.REACH[1]))
   if len(out):
     k = out[0]
     field = f"segments[{geom.slab_segment[k]}]" if geom.slab_segment[k] >= 0 else "origin"
-    _check(False, src, field, f"a wall reaches r = {r[0][k] if r[0][k] > maze_lib.REACH[1] else r[1][k]:.2f} m, "
-           f"outside the Panda's reach ({maze_lib.REACH[0]:.2f} m <= r <= "
-           f"{maze_lib.REACH[1]:.2f} m from the base axis)")
+    check(False, src, field, f"a wall reaches r = {r[0][k] if r[0][k] > limits.REACH[1] else r[1][k]:.2f} m, "
+          f"outside the Panda's reach ({limits.REACH[0]:.2f} m <= r <= "
+          f"{limits.REACH[1]:.2f} m from the base axis)")
   z = geom.centerline[:, 2]
   bad = np.flatnonzero((z < limits.REACH_Z[0]) | (z > limits.REACH_Z[1]))
   if len(bad):
     k = int(bad[0])
     field = "origin" if k == 0 else f"segments[{geom.piece_segment[k - 1]}]"
-    _check(False, src, field, f"centre line at z = {z[k]:.3f} m, outside the heights the "
-           f"Panda reaches with the peg vertical ({limits.REACH_Z[0]:g} <= z <= "
-           f"{limits.REACH_Z[1]:g} m, {limits.REACH_Z_WHY})")
+    check(False, src, field, f"centre line at z = {z[k]:.3f} m, outside the heights the "
+          f"Panda reaches with the peg vertical ({limits.REACH_Z[0]:g} <= z <= "
+          f"{limits.REACH_Z[1]:g} m, {limits.REACH_Z_WHY})")
   return geom
 
 

@@ -458,15 +458,15 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
   peg's bottom above the floor at the z set-point (``z_des``); it needs a scene with a floor
   (``SceneConfig.floor``), whose plane it puts at the maze's ``floor_z``.
 
-  A 3-D maze's geometry (``maze3d.Geometry3``) gets its world from ``scene3d.make_world``.
+  A planar maze only: a 3-D maze's geometry (``maze3d.Geometry3``) gets its world from
+  ``scene3d.make_world``; ``worlds.make_world`` picks between the two.
 
   Raises:
-    ValueError: a value outside its field's range, or ``floor_gap`` in a scene without floor.
+    ValueError: a value outside its field's range, ``floor_gap`` in a scene without floor,
+      or a 3-D maze's geometry.
   """
   if getattr(geometry, "dim", 2) == 3:
-    from mjx_explorer.world import scene3d  # noqa: PLC0415 (scene3d builds on this module)
-    return scene3d.make_world(config, geometry, lateral, heading_deg, floor_gap,
-                              **contact_values)
+    raise ValueError("a 3-D maze's world comes from scene3d.make_world (worlds.make_world)")
   mc = model(config)
   idx = ids(config)
   if floor_gap is not None:

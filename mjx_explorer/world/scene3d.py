@@ -1,7 +1,7 @@
 """The world of a 3-D maze (``world.maze3d``): the scene's model, its box wall slots holding
 the maze's slabs, the peg vertical on the channel's axis (issue 29; docs/MAZES_3D.md).
 
-``scene.make_world`` hands a ``maze3d.Geometry3`` here; the returned ``scene.World`` has the
+``worlds.make_world`` hands a ``maze3d.Geometry3`` here; the returned ``scene.World`` has the
 planar world's fields, with three-vectors where the planar one has plan vectors: ``heading``
 (3,) the unit entry direction (level), ``exit`` and ``exit_dir`` (3,). Its size (3) is the
 static switch the loop reads (``dim``). The z set-point ``z_des`` is the entry's height, unused
