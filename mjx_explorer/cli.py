@@ -167,6 +167,7 @@ def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
   """Runs one maze with one or all profiles; prints metrics, writes JSON and a plot."""
   from mjx_explorer.loop import rollout as rollout_lib
+  from mjx_explorer.study import batches as batches_lib
   from mjx_explorer.study import instances as instances_lib
   from mjx_explorer.study import runner as runner_lib
   from mjx_explorer.viz import paper as paper_plots
@@ -249,19 +250,17 @@ def cmd_run(args: argparse.Namespace) -> int:
                                   trace_every=20 if traced else 0, planner=args.planner,
                                   backend=args.backend)
   out = Path(args.out or f"runs/{Path(args.maze).stem}")
-  try:
-    worlds = instances_lib.worlds(scene_cfg, instances)
-  except ValueError as err:  # a start the Panda cannot reach (IK), before any compile
-    raise UserError(f"--maze {args.maze}: {str(err).splitlines()[0]}") from None
-  params = instances_lib.stack_params([p for p in param_sets for _ in range(args.batch)])
+  planned = [instances_lib.Planned(k, inst, tuple(params_lib.to_dict(
+      param_sets[k // args.batch]).items())) for k, inst in enumerate(instances)]
+  # a start the Panda cannot reach (IK) fails here, before any compile
+  batch = batches_lib.make(scene_cfg, planned, source=f"--maze {args.maze}")
   runner = runner_lib.Runner(cfg)
   print(f"maze {args.maze}: optimal path {geometry.length:.3f} m "
         f"(CT* {geometry.length / v:.1f} s); robot {args.robot}, planner {args.planner}, "
         f"backend {args.backend}; "
         f"{len(instances)} instance(s), "
         f"limit {duration:.0f} s", file=sys.stderr)
-  met, trace = runner.run(worlds, params, instances_lib.keys(instances),
-                          progress="run " if not args.quiet else False)
+  met, trace = runner.run_batch(batch, progress="run " if not args.quiet else False)
 
   out.mkdir(parents=True, exist_ok=True)
   result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,

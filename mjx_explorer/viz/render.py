@@ -93,8 +93,7 @@ def record(cfg: rollout_lib.RolloutConfig, instance: instances_lib.Instance,
   """
   chunks = max(int(round(segment / cfg.dt)) // every, 1)
   init, advance = _programs(dataclasses.replace(cfg, trace_every=every), chunks)
-  world = scene_lib.make_world(cfg.scene, instance.geometry(), instance.lateral,
-                               instance.heading, **instance.make_world_kwargs)
+  world = instances_lib.world_of(cfg.scene, instance)
   worlds = scene_lib.stack([world])
   params = params_lib.as_arrays(params)
   state = init(worlds, instances_lib.keys([instance]))
