@@ -33,16 +33,18 @@ def _read_text(path: str | Path) -> str:
                     f"offset {err.start})") from None
 
 
-def resumable(call, kept: str):
-  """``call()``, or None after Ctrl-C with one line saying that ``kept`` holds the finished
-  work and the same command resumes (the CLI then exits 130)."""
-  try:
-    return call()
-  except KeyboardInterrupt:
-    import sys  # noqa: PLC0415
-    print(f"\nmjx-explorer: interrupted; {kept}: run the same command to resume",
-          file=sys.stderr)
-    return None
+INTERRUPTED = 130
+"""The exit code of a command stopped by Ctrl-C (``interrupted``)."""
+
+
+def interrupted(kept: str) -> int:
+  """After Ctrl-C: one line saying that ``kept`` holds the finished work and the same command
+  resumes; returns the exit code, ``INTERRUPTED``. The command catches ``KeyboardInterrupt``
+  around its own run and calls this."""
+  import sys  # noqa: PLC0415
+  print(f"\nmjx-explorer: interrupted; {kept}: run the same command to resume",
+        file=sys.stderr)
+  return INTERRUPTED
 
 
 def out_folder(path: str | Path, label: str) -> Path:

@@ -204,10 +204,10 @@ def main(args: argparse.Namespace) -> int:
     scenes_lib.load(args.scene)  # its errors name the --scene file, not the config's key
     data = {**data, "scene": args.scene}  # --scene replaces the config's base scene
   config = cal.parse(data, args.config)
-  res = config_lib.resumable(lambda: run(config, args.out, quiet=args.quiet),
-                             "finished candidates are in history.csv")
-  if res is None:
-    return 130
+  try:
+    res = run(config, args.out, quiet=args.quiet)
+  except KeyboardInterrupt:
+    return config_lib.interrupted("finished candidates are in history.csv")
   out = Path(args.out or config.out)
   if not args.quiet:
     print((out / "report.md").read_text(encoding="utf-8"))

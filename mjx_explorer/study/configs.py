@@ -253,15 +253,6 @@ class SweepConfig:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def check_planner(planner: str, fixed: Mapping, grid: Mapping, source: str,
-                  field: str = "params.reading", robot: str | None = None,
-                  random: Mapping = ()) -> None:
-  """The fields-that-are-read rule (``config.IGNORED``): a value the planner or robot does not
-  read (a reading under "robust", a variant outside "switch", ...) is refused."""
-  config_lib.check_read({"params": fixed, "grid": grid, "random": dict(random)}, source,
-                        planner, robot)
-
-
 def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``config.UserError``."""
   c = config_lib.check(data, SWEEP, source)
@@ -279,7 +270,10 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   order = list(c["grid"])
   grid = tuple(sorted(grid + world_grid, key=lambda kv: order.index(kv[0])))
   rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
-  check_planner(c["planner"], fixed, dict(grid), source, robot=c["robot"], random=dict(rand))
+  # the fields-that-are-read rule (config.IGNORED): a value the planner or robot does not
+  # read (a reading under "robust", a variant outside "switch", ...) is refused
+  config_lib.check_read({"params": fixed, "grid": dict(grid), "random": dict(rand)}, source,
+                        c["planner"], c["robot"])
   c["backend"] = c["backend"] or default_backend()
   if c["backend"] == "c" and c["window"]:
     raise error(source, "backend", "'c' holds every wall in its C models; the wall window "

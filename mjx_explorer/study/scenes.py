@@ -124,6 +124,15 @@ def sweep_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
   return data
 
 
+def load_sweep(path: str | Path, scene: str | Path | None = None) -> configs_lib.SweepConfig:
+  """The sweep config of the TOML file ``path`` with the scene preset ``scene`` merged in
+  (``sweep_data``; None: ``configs.load_sweep``); raises ``config.UserError`` (one line)."""
+  preset = load(scene)
+  if preset is None:
+    return configs_lib.load_sweep(path)
+  return configs_lib.parse_sweep(sweep_data(config_lib.read_toml(path), preset), str(path))
+
+
 def tune_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
   """A tuning config table with the scene's parameters under its ``[params]`` (the config
   wins) and its world values as ``world`` (``TuneConfig.world``)."""

@@ -320,11 +320,9 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
 def main(args: argparse.Namespace) -> int:
   """``mjx-explorer sweep CONFIG.toml [--out DIR] [--quiet]``; several hosts: see ``sharding``."""
   sharding.initialize_from_env()
-  scene = scenes_lib.load(getattr(args, "scene", None))
-  config = (load_sweep(args.config) if scene is None else parse_sweep(
-      scenes_lib.sweep_data(config_lib.read_toml(args.config), scene), args.config))
-  result = config_lib.resumable(lambda: run(config, args.out, quiet=args.quiet),
-                                "finished chunks are in results.csv")
-  if result is None:
-    return 130
+  config = scenes_lib.load_sweep(args.config, getattr(args, "scene", None))
+  try:
+    result = run(config, args.out, quiet=args.quiet)
+  except KeyboardInterrupt:
+    return config_lib.interrupted("finished chunks are in results.csv")
   return 0 if result.complete else 1
