@@ -12,7 +12,7 @@ next state, in free space and in contact: how far each step's qacc and qfrc_cons
 differ, and in which direction (the tcp's sliding direction against the wall).
 
 ``--c-iterations N`` / ``--c-ls-iterations N`` / ``--c-tolerance X`` / ``--c-ls-tolerance X``
-set the C models' solver options (``backend_c.C_OPTION_NAMES``); ``--mjx-iterations N``
+set the C models' solver options (``backend_c.C_OPTIONS``); ``--mjx-iterations N``
 sets both backends' ``SceneConfig.solver_iterations`` and ``ls_iterations``; ``--x64``
 runs MJX in float64 (jax_enable_x64). ``--json FILE`` keeps the numbers.
 

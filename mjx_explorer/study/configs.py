@@ -70,7 +70,7 @@ WORLD_KEYS = fields_lib.KEYS
 """Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``fields.TABLE``)."""
 GEN_ANY = config_lib.GEN_ANY
 GENERATOR_KEYS = input_limits.GENERATOR_KEYS
-"""Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
+"""Options of ``catalog.generate`` a tuning set's ``generator`` table may give."""
 
 _RANGE0 = Field("range", (0.0, 0.0))
 _LATERAL = Field("range", (0.0, 0.0), unit="m, start offset across the channel")
@@ -358,9 +358,9 @@ class MazeSet:
 
   Attributes:
     mazes: shipped names, paths or ``gen:<seed>`` specs.
-    n_generated: further generated mazes, seeds drawn from ``seed`` (``maze.generate_many``).
+    n_generated: further generated mazes, seeds drawn from ``seed`` (``catalog.generate_many``).
     seed: seed of the generated mazes and of the start perturbations and noise seeds.
-    generator: keyword options of ``maze.generate`` (e.g. shorter segments), sorted pairs.
+    generator: keyword options of ``catalog.generate`` (e.g. shorter segments), sorted pairs.
     starts: instances per maze, each with its own start offset, heading and noise seed.
     lateral: start offset range, m. heading: start heading range, deg.
   """

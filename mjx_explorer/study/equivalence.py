@@ -136,7 +136,7 @@ BACKEND_RUNS = ("mjx", "c", "shift+", "shift-")
 
 
 def backend_compare(tables: dict) -> dict:
-  """``window_equivalence.compare`` with MJX as its reference and C as its variant."""
+  """``compare`` (the wall window's) with MJX as its reference and C as its variant."""
   return compare({"full": tables["mjx"], "window": tables["c"],
                       "shift+": tables["shift+"], "shift-": tables["shift-"]})
 

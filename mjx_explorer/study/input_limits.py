@@ -16,7 +16,7 @@ from mjx_explorer.world import limits
 
 GENERATOR_KEYS = tuple(k for k in inspect.signature(catalog.generate).parameters
                        if k not in ("seed", "max_tries"))
-"""Options of ``maze.generate`` a tuning set's ``generator`` table may give."""
+"""Options of ``catalog.generate`` a tuning set's ``generator`` table may give."""
 
 
 def _generator_width(generator: Mapping) -> float:

@@ -25,7 +25,7 @@ from mjx_explorer.world import scene as scene_lib
 from mjx_explorer.world import worlds as worlds_lib
 
 Generator = tuple[tuple[str, Any], ...]
-"""Sorted keyword options of ``maze.generate`` for the ``gen:<seed>`` specs."""
+"""Sorted keyword options of ``catalog.generate`` for the ``gen:<seed>`` specs."""
 
 @dataclasses.dataclass(frozen=True)
 @fields_lib.declare(float | None)
