@@ -171,6 +171,7 @@ def cmd_run(args: argparse.Namespace) -> int:
   from mjx_explorer.study import instances as instances_lib
   from mjx_explorer.study import runner as runner_lib
   from mjx_explorer.viz import paper as paper_plots
+  from mjx_explorer.study import summary as summary_lib
   from mjx_explorer.viz import table as table_lib
 
   if getattr(args, "replay", None):
@@ -282,7 +283,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     result["profiles"][p] = entry
   print(table_lib.run_table(rows))
   from mjx_explorer.study import files  # a full disk is one line naming the file
-  files.write_atomic(out / "metrics.json", json.dumps(table_lib.strict(result), indent=1,
+  files.write_atomic(out / "metrics.json", json.dumps(summary_lib.jsonable(result), indent=1,
                                                       allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:
@@ -310,6 +311,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
   from mjx_explorer.study import replay as replay_lib
   from mjx_explorer.study import results as results_lib
   from mjx_explorer.viz import paper as paper_plots
+  from mjx_explorer.study import summary as summary_lib
   from mjx_explorer.viz import table as table_lib
   rep = replay_lib.load_replay(args.replay)
   traced = not getattr(args, "no_plot", False)
@@ -341,7 +343,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             "params": vals, "sweep_row": before, "metrics": cells, "identical": not diff,
             "differences": diff}
   from mjx_explorer.study import files  # a full disk is one line naming the file
-  files.write_atomic(out / "metrics.json", json.dumps(table_lib.strict(result), indent=1,
+  files.write_atomic(out / "metrics.json", json.dumps(summary_lib.jsonable(result), indent=1,
                                                       allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:

@@ -46,6 +46,7 @@ import numpy as np
 import bench_report
 import benchmark
 from mjx_explorer.loop import backend_c
+from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.world import robot as robot_lib
 
 
@@ -326,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"wrote section '{key}' of {args.write}")
   if args.json is not None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(bench_report.jsonable(
+    args.json.write_text(json.dumps(summary_lib.jsonable(
         {"environment": env, "command": command, "rows": rows,
          "busy_before_rounds": bench_report.BUSY_SAMPLES}), indent=1) + "\n")
     print(f"wrote {args.json}")

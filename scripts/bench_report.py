@@ -21,7 +21,6 @@ import jax
 import mujoco
 import numpy as np
 
-from mjx_explorer.study import summary as summary_lib
 
 MIB = 2.0**20
 
@@ -256,10 +255,6 @@ def write_section(path: Path, key: str, block: str) -> None:
   else:
     text = text.rstrip("\n") + "\n\n" + block
   path.write_text(text)
-
-
-jsonable = summary_lib.jsonable
-"""Strict JSON of a report (numpy scalars -> Python, NaN -> null): the package's one copy."""
 
 
 def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict],

@@ -68,6 +68,7 @@ from mjx_explorer.control import impedance
 from mjx_explorer.loop import rollout
 from mjx_explorer.planning import fsm as planner_lib
 from mjx_explorer.study import instances as instances_lib
+from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.world import scene as scene_lib
 
 DEFAULT_MAZES = ("maze1", "maze2", "maze3", "l_corner", "gen:0", "gen:1", "gen:2", "gen:3")
@@ -436,7 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
   bench_report.report(args, env, command, rows, prof, args.write, args.label, size_rows)
   if args.json is not None:
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(bench_report.jsonable(
+    args.json.write_text(json.dumps(summary_lib.jsonable(
         {"environment": env, "command": command, "busy_before_rounds": bench_report.BUSY_SAMPLES, "args": {
             k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
          "rows": rows, "profile": prof, "sizes": size_rows}), indent=1) + "\n")

@@ -282,9 +282,9 @@ def test_run_table_names_the_abort_with_units_and_a_legend():
 
 
 def test_strict_json_writes_null_for_nan():
-  from mjx_explorer.viz import table
+  from mjx_explorer.study import summary
   data = {"a": math.nan, "b": [1.0, math.inf], "c": {"d": -math.inf, "e": "x"}}
-  text = json.dumps(table.strict(data), allow_nan=False)
+  text = json.dumps(summary.jsonable(data), allow_nan=False)
   assert json.loads(text) == {"a": None, "b": [1.0, None], "c": {"d": None, "e": "x"}}
 
 

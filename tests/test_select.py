@@ -16,7 +16,7 @@ from mjx_explorer.viz import paper
 
 
 def test_config_and_run_choices_are_the_table():
-  assert configs.PLANNERS == select.NAMES == tuple(p.name for p in select.TABLE)
+  assert select.NAMES == tuple(p.name for p in select.TABLE)
   assert configs.SWEEP["planner"].choices == select.NAMES
   p = argparse.ArgumentParser()
   run_args.add(p)

@@ -4,7 +4,7 @@
 Each ``Planner`` entry says how the planner starts (its state layout), its FSM step, which
 of the planner-specific ``Params`` fields (``OWN_FIELDS``) it reads, whether it has a soft
 logic and whether ``run --planner`` offers it. ``NAMES`` (the config's ``planner`` choices,
-``study.configs.PLANNERS``), ``RUN_CHOICES`` (``run --planner``) and ``unread`` (the
+``study.configs.SWEEP``), ``RUN_CHOICES`` (``run --planner``) and ``unread`` (the
 fields-that-are-read rule of ``config.IGNORED``) derive from it: a new planner is one entry.
 
 Planners: ``"paper"`` (the literal Algorithms 1-2 and FSM, ``planning.fsm``), ``"robust"``

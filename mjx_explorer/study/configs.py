@@ -27,8 +27,6 @@ from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
-PLANNERS = select.NAMES
-"""The ``planner`` choices (``planning.select.TABLE``)."""
 BACKENDS = ("mjx", "c")
 """Physics backends (``rollout.RolloutConfig.backend``; ``c`` is MuJoCo C, experimental)."""
 C_EQUIVALENT = False
@@ -107,7 +105,7 @@ SWEEP: config_lib.Schema = {
                  unit="the peg's collision shape; prism: the paper's flat-ended cylinder "
                       "(world/robot.py, docs/FIDELITY.md H12)"),
     "duration": Field("num", 60.0, positive=True, unit="s", **_DURATION),
-    "planner": Field("choice", "paper", choices=PLANNERS),
+    "planner": Field("choice", "paper", choices=select.NAMES),
     "backend": backend_field(),
     "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     **WINDOW,

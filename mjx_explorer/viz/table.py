@@ -1,5 +1,5 @@
 """The run table a newcomer reads without the docs: outcomes in words, units on every column,
-a legend; and strict JSON (NaN -> null) for the files beside it.
+a legend (the files beside it are strict JSON: ``summary.jsonable``).
 
 Outcomes (``metrics.OUTCOMES``): "success" (the peg crossed the exit line), "error" (the FSM
 aborted: the sensed force exceeded ``Params.f_abort``, the paper's safety stop), "timeout"
@@ -15,7 +15,6 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mjx_explorer.study import stats
-from mjx_explorer.study import summary as summary_lib
 
 COLUMNS = (
     # key, header, format, legend
@@ -83,7 +82,3 @@ def summary_row(rows: Sequence[Mapping[str, Any]], f_abort: float | None = None)
   out["timeouts"] = sum(r["outcome"] == "timeout" for r in rows)
   return out
 
-
-strict = summary_lib.jsonable
-"""Strict JSON of a value (NaN -> null, numpy scalars -> Python): ``summary.jsonable``, the
-one copy, under the name the run table's callers know."""
