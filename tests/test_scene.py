@@ -130,6 +130,23 @@ def test_generated_mazes_fit_and_differ():
     assert maze.is_past_exit(g, g.exit + 0.01 * g.exit_dir)
 
 
+def test_host_exit_test_is_the_rollouts():
+  """``maze.is_past_exit`` (NumPy) and ``metrics.past_exit`` (the rollout's, exact logic)
+  agree on points around the exit of every shipped planar maze, 2 mm clear of the gate."""
+  from mjx_explorer.loop import metrics
+  rng = np.random.default_rng(0)
+  for name in maze.shipped_names():
+    g = instances_lib.geometry(name)
+    side = np.array([-g.exit_dir[1], g.exit_dir[0]])
+    along, across = rng.uniform(-0.05, 0.05, 200), rng.uniform(-0.2, 0.2, 200)
+    keep = (np.abs(along) > 0.002) & (np.abs(np.abs(across) - 4 * g.exit_halfwidth) > 0.002)
+    pts = g.exit + along[keep, None] * g.exit_dir + across[keep, None] * side
+    host = maze.is_past_exit(g, pts)
+    traced = jax.vmap(lambda x: metrics.past_exit(g, x))(jnp.asarray(pts, jnp.float32))
+    np.testing.assert_array_equal(host, np.asarray(traced), err_msg=name)
+    assert host.any() and not host.all()
+
+
 @pytest.mark.slow  # a 7 s cluttered-maze rollout compiled for its own scene (the suite's budget)
 def test_screws_are_pushed_and_the_cluttered_scene_stays_finite():
   from mjx_explorer import params

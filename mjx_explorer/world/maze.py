@@ -441,7 +441,11 @@ def validate(maze: Maze) -> Geometry:
 
 def is_past_exit(geom: Geometry, xy: Any) -> np.ndarray:
   """Whether points xy (..., 2) (m) are beyond the exit line, within 2 channel widths of the
-  exit point laterally: dot(xy - exit, exit_dir) > 0 and |cross| <= 2 w. Shape (...,)."""
+  exit point laterally: dot(xy - exit, exit_dir) > 0 and |cross| <= 2 w. Shape (...,).
+
+  The host-side (NumPy, float64) twin of the rollout's success test ``metrics.past_exit``
+  under the exact logic, for checks before any compute (``census.degenerate``); a test keeps
+  the two equal."""
   rel = np.asarray(xy, float) - geom.exit
   return (rel @ geom.exit_dir > 0) & (np.abs(rel @ _left(geom.exit_dir)) <= 4 * geom.exit_halfwidth)
 

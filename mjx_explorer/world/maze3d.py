@@ -490,15 +490,6 @@ def slot_fields(n: int, geometry: Geometry3) -> dict[str, np.ndarray]:
           "aabb": aabb}
 
 
-def is_past_exit(geom: Geometry3, xyz: Any) -> np.ndarray:
-  """Whether points (..., 3) are beyond the exit plane (along exit_dir), within 2 channel
-  widths of the exit point across it: the planar rule of ``maze.is_past_exit`` in 3-D."""
-  rel = np.asarray(xyz, float) - geom.exit
-  along = rel @ geom.exit_dir
-  across = np.linalg.norm(rel - along[..., None] * geom.exit_dir, axis=-1)
-  return (along > 0) & (across <= 4 * geom.exit_halfwidth)
-
-
 def progress(geom: Geometry3, xyz: Any) -> np.ndarray:
   """Polyline length (...,) of the centre-line point closest to points (..., 3), m."""
   p = np.asarray(xyz, float)[..., None, :]
