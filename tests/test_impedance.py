@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_explorer import linalg
+from mjx_explorer import safe_math
 from mjx_explorer.control import impedance
 
 K_MAX, K_MIN, ZETA = 1000.0, 300.0, 0.7
@@ -141,7 +141,7 @@ def test_grad_finite_through_zero_motion():
 
 
 def test_safe_normalise_grad_at_zero():
-  g = jax.grad(lambda v: jnp.sum(linalg.safe_normalise(v, jnp.ones(2))))(jnp.zeros(2))
+  g = jax.grad(lambda v: jnp.sum(safe_math.safe_normalise(v, jnp.ones(2))))(jnp.zeros(2))
   np.testing.assert_array_equal(g, 0.0)
-  g_norm = jax.grad(linalg.safe_norm)(jnp.zeros(3))
+  g_norm = jax.grad(safe_math.safe_norm)(jnp.zeros(3))
   np.testing.assert_array_equal(g_norm, 0.0)

@@ -12,7 +12,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "mjx_explorer"
 
-CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "pytree", "params", "linalg",
+CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "pytree", "params", "safe_math",
         "progress")
 """Ground floor: modules directly in the package that import no other layer."""
 
@@ -32,7 +32,7 @@ ALLOWED = {
 PENDING: set[tuple[str, str]] = set()
 """Known arrows back up, (module or layer, layer it imports), each until a step removes it
 (the last, planning -> control for ``safe_norm``, went when the planners imported
-``linalg``). Delete an entry once its arrow is gone."""
+``linalg``, now ``safe_math``). Delete an entry once its arrow is gone."""
 
 
 def layer(module: str) -> str:

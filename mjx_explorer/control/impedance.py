@@ -12,7 +12,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from mjx_explorer.linalg import safe_norm, safe_normalise
+from mjx_explorer.safe_math import safe_norm, safe_normalise
 
 _PARALLEL_TOL = 0.1
 """Below this norm the projected previous u2 is treated as parallel to u1 (then prev u3 is used).

@@ -59,7 +59,7 @@ import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
 from mjx_explorer import pytree
-from mjx_explorer.linalg import safe_norm, safe_normalise
+from mjx_explorer.safe_math import safe_norm, safe_normalise
 from mjx_explorer.planning import logic as logic_lib
 from mjx_explorer.planning import modes
 from mjx_explorer.planning.logic import F_SCALE, R_SCALE, RND_LOG_SCALE

@@ -37,7 +37,7 @@ from typing import Any, Callable, ClassVar, Sequence
 import jax
 import jax.numpy as jnp
 
-from mjx_explorer.linalg import safe_normalise
+from mjx_explorer.safe_math import safe_normalise
 from mjx_explorer.planning.modes import BOUNCE, ERROR, EXPLORE
 
 TEMPERATURE = 0.5

@@ -66,7 +66,7 @@ import jax
 import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.linalg import safe_norm, safe_normalise
+from mjx_explorer.safe_math import safe_norm, safe_normalise
 from mjx_explorer.planning import fsm, modes
 from mjx_explorer.planning.logic import HARD
 from mjx_explorer.planning.state import PlannerState, past, record, tick

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 
 from mjx_explorer import params as params_lib
 from mjx_explorer import pytree
-from mjx_explorer.linalg import safe_normalise
+from mjx_explorer.safe_math import safe_normalise
 from mjx_explorer.planning.logic import steps
 from mjx_explorer.planning.modes import BOUNCE, ERROR, EXPLORE, N_MODES  # noqa: F401
 from mjx_explorer.planning.modes import NAMES as MODE_NAMES  # noqa: F401  (planning.modes)
