@@ -20,7 +20,7 @@ import numpy as np
 import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
 from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
-from mjx_explorer import run_args
+from mjx_explorer import run_flags
 from mjx_explorer.config import UserError, _read_text, read_toml
 from mjx_explorer.study import entry as study_entry  # the one-line parser errors
 from mjx_explorer.world import maze as maze_lib
@@ -191,7 +191,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if p not in params_lib.PROFILES:
       raise UserError(f"--profile {p}: unknown profile (choose high, low, self-tuning or all)")
   from mjx_explorer.world import fields as fields_lib
-  world = {f.name: getattr(args, f.name) for f in fields_lib.TABLE}  # run_args: a flag each
+  world = {f.name: getattr(args, f.name) for f in fields_lib.TABLE}  # run_flags: a flag each
   for f in fields_lib.TABLE:
     problem = None if world[f.name] is None else f.problem(world[f.name])
     if problem:
@@ -399,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
   p.set_defaults(func=cmd_validate)
 
   p = sub.add_parser("run", help="run one maze with the paper's profiles")
-  run_args.add(p)
+  run_flags.add(p)
   p.set_defaults(func=cmd_run)
 
   for name, module in (("sweep", "sweep"), ("tune", "tune"), ("calibrate", "calibrate_run")):

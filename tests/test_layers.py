@@ -40,7 +40,7 @@ def layer(module: str) -> str:
   head = module.split(".")[0]
   if head in ("config", "cli"):
     return head
-  if head == "run_args":  # the flags of cli's run command: part of the cli layer
+  if head == "run_flags":  # the flags of cli's run command: part of the cli layer
     return "cli"
   return "core" if head in CORE or head == "" else head
 
@@ -75,6 +75,6 @@ def test_imports_run_down_the_layers(path):
 def test_every_folder_is_a_layer():
   folders = {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
   assert folders <= set(ALLOWED), folders - set(ALLOWED)
-  loose = {p.stem for p in PACKAGE.glob("*.py")} - set(CORE) - {"config", "cli", "run_args"}
+  loose = {p.stem for p in PACKAGE.glob("*.py")} - set(CORE) - {"config", "cli", "run_flags"}
   assert not loose, f"modules outside every layer: {sorted(loose)}"
 

@@ -8,7 +8,7 @@ import pytest
 
 from mjx_explorer import config as config_lib
 from mjx_explorer import params as params_lib
-from mjx_explorer import run_args
+from mjx_explorer import run_flags
 from mjx_explorer.planning import fsm, modes, robust, select
 from mjx_explorer.study import configs
 from mjx_explorer.study import results as results_lib
@@ -19,7 +19,7 @@ def test_config_and_run_choices_are_the_table():
   assert select.NAMES == tuple(p.name for p in select.TABLE)
   assert configs.SWEEP["planner"].choices == select.NAMES
   p = argparse.ArgumentParser()
-  run_args.add(p)
+  run_flags.add(p)
   action = next(a for a in p._actions if a.dest == "planner")
   assert tuple(action.choices) == select.RUN_CHOICES == ("paper", "robust")
 

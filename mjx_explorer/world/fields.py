@@ -6,7 +6,7 @@ noise seed: the contact of every colliding pair, the maze family member, the flo
 the rest derives from the table: ``study.instances.Instance`` (one attribute per entry),
 the sweep config's ``[world]`` schema and ``SweepConfig`` (``study.configs``), the results
 columns (``study.results``), the scene presets' ``[world]`` keys (``study.scenes``), the
-flags of ``mjx-explorer run`` (``run_args``), the sweep's random draws (``study.sweep``) and
+flags of ``mjx-explorer run`` (``run_flags``), the sweep's random draws (``study.sweep``) and
 the calibration's world factors (``study.calibrate``). Adding a field is one entry here plus
 its physics (the ``make_world`` keyword or ``catalog.geometry`` argument it feeds).
 
