@@ -18,10 +18,10 @@ from typing import Sequence
 import numpy as np
 
 import mjx_explorer  # noqa: F401  (sets the XLA CPU flag before jax starts)
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer import run_flags
-from mjx_explorer.config import UserError, _read_text, read_toml
+from mjx_explorer.user_input import UserError, _read_text, read_toml
 from mjx_explorer.study import entry as study_entry  # the one-line parser errors
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import limits as limits_lib
@@ -103,7 +103,7 @@ def load_params_file(path: str) -> dict[str, float]:
     data = data["params"]
   if not isinstance(data, dict):
     raise UserError(f"{path}: params: expected a table")
-  return config_lib.param_values(data, path, "")  # numbers, a known profile (config.py)
+  return user_input.param_values(data, path, "")  # numbers, a known profile (user_input.py)
 
 
 def profile_params(profile: str, overrides: dict) -> params_lib.Params:
@@ -143,25 +143,25 @@ BATCH_LATERAL, BATCH_HEADING = 0.008, 6.0
 """Start perturbations of ``--batch`` > 1: lateral offset +-8 mm, heading +-6 deg."""
 
 
-RUN_FLAGS: config_lib.Schema = {
-    "duration": config_lib.Field("num", None, positive=True, unit="s",
+RUN_FLAGS: user_input.Schema = {
+    "duration": user_input.Field("num", None, positive=True, unit="s",
                                  hi=limits_lib.MAX_DURATION, hi_why=limits_lib.MAX_DURATION_WHY),
-    "seed": config_lib.Field("int", 0, lo=0), "batch": config_lib.Field("int", 1, lo=1),
-    "noise": config_lib.Field("num", None, nonneg=True, unit="N m"),
-    "window": config_lib.Field("int", 0, lo=0, unit="wall slots"),
-    "window_every": config_lib.Field("int", 20, lo=1, unit="control steps")}
-"""The numeric flags of ``run`` (``config.check_flags``; world-field flags: ``fields.check``)."""
+    "seed": user_input.Field("int", 0, lo=0), "batch": user_input.Field("int", 1, lo=1),
+    "noise": user_input.Field("num", None, nonneg=True, unit="N m"),
+    "window": user_input.Field("int", 0, lo=0, unit="wall slots"),
+    "window_every": user_input.Field("int", 20, lo=1, unit="control steps")}
+"""The numeric flags of ``run`` (``user_input.check_flags``; world-field flags: ``fields.check``)."""
 
 
 def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
   """The flags of ``run`` that need no maze: durations finite and positive, seed and batch
   in range, --maze a valid spec form, --out a folder (one line naming the flag)."""
-  config_lib.check_flags(args, RUN_FLAGS)
-  config_lib.check_memory(args.batch * n_profiles, LANE_BYTES, "--batch", str(args.batch),
+  user_input.check_flags(args, RUN_FLAGS)
+  user_input.check_memory(args.batch * n_profiles, LANE_BYTES, "--batch", str(args.batch),
                           "instances (--batch x profiles)")
   if args.maze.startswith("gen:") and not args.maze[4:].isdigit():
     raise UserError(f"--maze {args.maze}: expected gen:<seed>, a seed >= 0 (e.g. gen:7)")
-  config_lib.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
+  user_input.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -203,7 +203,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     where = f"{args.scene}: " if scene else "" if Path(args.maze).is_file() else "--maze "
     raise UserError(f"{where}{err}") from None
   for name, v in overrides.items():  # a field the planner or robot does not read: refused
-    problem = config_lib.unread(name, v, args.planner, args.robot)
+    problem = user_input.unread(name, v, args.planner, args.robot)
     if problem:
       given = {pair.split("=", 1)[0].strip() for pair in args.set or ()}
       flag = (f"--set {name}" if name in given else "--noise" if name == "noise_std"

@@ -156,7 +156,7 @@ def test_sweep_config_key_and_run_flag():
   import tomllib
 
   from mjx_explorer import cli
-  from mjx_explorer.config import UserError
+  from mjx_explorer.user_input import UserError
   from mjx_explorer.study import configs
 
   mjx_cfg = configs.parse_sweep(tomllib.loads(SWEEP))
@@ -226,7 +226,7 @@ def test_tune_and_calibrate_take_the_backend_and_refuse_grad_on_c():
   for MJX); the pathwise estimators on "c" and an unknown backend fail in one line."""
   import tomllib
 
-  from mjx_explorer.config import UserError
+  from mjx_explorer.user_input import UserError
   from mjx_explorer.study import calibrate, configs
   assert configs.parse_tune(tomllib.loads('backend = "c"\n' + TUNE)).backend == "c"
   for est in ("grad", "blend"):

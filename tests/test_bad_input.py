@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from mjx_explorer import cli
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer.world import limits
 from mjx_explorer.world import maze as maze_lib
 
@@ -310,7 +310,7 @@ def test_help_lists_fields_defaults_and_examples(capsys):
 
 
 def test_memory_estimate_uses_the_available_memory(monkeypatch):
-  monkeypatch.setattr(config_lib, "available_memory", lambda: 8 * 2**30)
-  config_lib.check_memory(1000, 4096, "x", "instances", "instances")
-  with pytest.raises(config_lib.UserError, match="x: instances: 2000000 instances need"):
-    config_lib.check_memory(2_000_000, 4096, "x", "instances", "instances")
+  monkeypatch.setattr(user_input, "available_memory", lambda: 8 * 2**30)
+  user_input.check_memory(1000, 4096, "x", "instances", "instances")
+  with pytest.raises(user_input.UserError, match="x: instances: 2000000 instances need"):
+    user_input.check_memory(2_000_000, 4096, "x", "instances", "instances")

@@ -138,20 +138,20 @@ def test_tiny_calibration_writes_history_resumes_and_writes_a_scene(tmp_path):
 
 
 def test_scene_presets_load_and_merge_where_the_config_is_silent(tmp_path):
-  from mjx_explorer import config as config_lib
+  from mjx_explorer import user_input
   from mjx_explorer.study import configs, sweep, tune
   root = Path(__file__).resolve().parents[1]
   for name in ("nominal", "calibrated"):
     scenes.load(root / "scenes" / f"{name}.toml")
   s = scenes.parse({"world": {"friction": 0.3, "channel_width": 0.044},
                     "params": {"latency": 5.0, "noise_std": 0.1}}, "s.toml")
-  data = config_lib.read_toml(root / "examples" / "sweep_small.toml")
+  data = user_input.read_toml(root / "examples" / "sweep_small.toml")
   c = sweep.parse_config(scenes.sweep_data(data, s), "x.toml")
   assert c.channel_width == (0.044, 0.044) and dict(c.params)["latency"] == 5.0
   assert c.friction == tuple(data["world"]["friction"])  # the config's own range wins
   p = sweep.plan(c)[0]
   assert p.instance.channel_width == 0.044 and p.values["latency"] == 5.0
-  t = configs.parse_tune(scenes.tune_data(config_lib.read_toml(root / "examples" / "tune_small.toml"), s), "t.toml")
+  t = configs.parse_tune(scenes.tune_data(user_input.read_toml(root / "examples" / "tune_small.toml"), s), "t.toml")
   assert dict(t.world)["friction"] == 0.3 and dict(t.base)["latency"] == 5.0
   inst = scenes.apply_instance(instances_lib_instance(), s)
   assert inst.friction == 0.3 and inst.channel_width == 0.044
@@ -167,10 +167,10 @@ def instances_lib_instance():
     ({"params": {"k_max": 500.0}}, "params.k_max"), ({"params": {"latency": -2.0}}, "params.latency"),
     ({"extra": 1}, "extra")])
 def test_bad_scene_presets_name_the_field(data, field):
-  with pytest.raises(config_lib_error(), match=f"^s.toml: {field}:"):
+  with pytest.raises(user_error(), match=f"^s.toml: {field}:"):
     scenes.parse(data, "s.toml")
 
 
-def config_lib_error():
-  from mjx_explorer.config import UserError
+def user_error():
+  from mjx_explorer.user_input import UserError
   return UserError

@@ -15,7 +15,7 @@ import pytest
 import peg_batch
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import calibrate
 from mjx_explorer.study import configs
 from mjx_explorer.study import instances as instances_lib

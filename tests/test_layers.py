@@ -38,7 +38,9 @@ PENDING: set[tuple[str, str]] = set()
 def layer(module: str) -> str:
   """The layer of a dotted module path below ``mjx_explorer`` (``"world.scene"`` -> world)."""
   head = module.split(".")[0]
-  if head in ("config", "cli"):
+  if head == "user_input":  # user errors and the config schema engine (was config.py)
+    return "config"
+  if head == "cli":
     return head
   if head == "run_flags":  # the flags of cli's run command: part of the cli layer
     return "cli"
@@ -75,6 +77,6 @@ def test_imports_run_down_the_layers(path):
 def test_every_folder_is_a_layer():
   folders = {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
   assert folders <= set(ALLOWED), folders - set(ALLOWED)
-  loose = {p.stem for p in PACKAGE.glob("*.py")} - set(CORE) - {"config", "cli", "run_flags"}
+  loose = {p.stem for p in PACKAGE.glob("*.py")} - set(CORE) - {"user_input", "cli", "run_flags"}
   assert not loose, f"modules outside every layer: {sorted(loose)}"
 

@@ -313,7 +313,7 @@ def test_trajectory_plot_of_a_3d_maze(tmp_path):
 
 
 def test_study_scene_for_3d_mazes_has_box_slots_for_the_slabs_and_refuses_mixing():
-  from mjx_explorer.config import UserError
+  from mjx_explorer.user_input import UserError
   from mjx_explorer.study import instances as instances_lib
   helix = str(MAZE_3D_DIR / "helix.toml")
   cfg = instances_lib.scene_for([instances_lib.Instance(helix)], robot="peg")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import one_line
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import passivity
 from mjx_explorer.viz import passivity as passivity_fig
 from pathlib import Path

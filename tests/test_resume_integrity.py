@@ -140,16 +140,16 @@ def test_any_file_a_config_names_is_hashed_and_checked(tmp_path):
 
 
 def test_calibration_resume_after_editing_its_maze_is_refused(tmp_path):
-  from mjx_explorer import config as config_lib
+  from mjx_explorer import user_input
   from mjx_explorer.study import calibrate, calibrate_run
   maze, _, out = _setup(tmp_path)
-  data = config_lib.read_toml(Path(__file__).parents[1] / "examples" / "calibrate_cpu.toml")
+  data = user_input.read_toml(Path(__file__).parents[1] / "examples" / "calibrate_cpu.toml")
   data.update(maze=str(maze), out=str(out))
   config = calibrate.parse(data, "cal.toml")
   calibrate_run._prepare(config, out)
   calibrate_run._prepare(config, out)  # unchanged: accepted
   maze.write_text(maze.read_text().replace("line = 0.20", "line = 0.21"))
-  with pytest.raises(config_lib.UserError, match="changed since the study in this folder"):
+  with pytest.raises(user_input.UserError, match="changed since the study in this folder"):
     calibrate_run._prepare(config, out)
 
 

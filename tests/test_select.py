@@ -6,7 +6,7 @@ import argparse
 
 import pytest
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer import run_flags
 from mjx_explorer.planning import fsm, modes, robust, select
@@ -29,7 +29,7 @@ def test_unread_fields_derive_from_what_each_planner_reads():
   for field in select.OWN_FIELDS:
     assert select.readers(field), f"no planner reads {field}"
   for p in select.TABLE:
-    assert config_lib.IGNORED[("planner", p.name)] == select.unread(p.name)
+    assert user_input.IGNORED[("planner", p.name)] == select.unread(p.name)
     assert set(select.unread(p.name)) == set(select.OWN_FIELDS) - set(p.reads)
     assert select.has_reading(p.name) == ("reading" in p.reads)
   assert set(select.unread("paper")) == {"variant"}

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from mjx_explorer import cli
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import runner as runner_lib
@@ -196,7 +196,7 @@ def test_truncated_header_is_repaired(ref, tmp_path):
   results, repaired = results_lib.read_results(out / "results.csv", config)
   assert repaired and results.lines == {}
   (out / "results.csv").write_text("index,1,2\n")
-  with pytest.raises(config_lib.UserError, match="header"):
+  with pytest.raises(user_input.UserError, match="header"):
     results_lib.read_results(out / "results.csv", config)
 
 

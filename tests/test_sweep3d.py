@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import sweep
@@ -65,9 +65,9 @@ def test_resume_reads_the_header_of_its_planner_size(tmp_path):
   assert results_lib.read_results(p3, dim=3)[0].header == results_lib.columns(3)
   assert results_lib.read_results(p3, dim=None)[0].header == results_lib.columns(3)
   assert results_lib.read_results(p2, dim=None)[0].header == results_lib.columns(2)
-  with pytest.raises(config_lib.UserError, match="header: columns differ"):
+  with pytest.raises(user_input.UserError, match="header: columns differ"):
     results_lib.read_results(p3)
-  with pytest.raises(config_lib.UserError, match="header: columns differ"):
+  with pytest.raises(user_input.UserError, match="header: columns differ"):
     results_lib.read_results(p2, dim=3)
 
 

@@ -5,7 +5,7 @@ tests/test_window.py.)"""
 
 import pytest
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer.study import configs, results, sweep
 from mjx_explorer.world import scene
 
@@ -36,7 +36,7 @@ def test_window_reaches_the_scene_and_the_model():
                                        ({"window_every": 0}, "window_every"),
                                        ({"window": "8"}, "window")])
 def test_bad_window_values_are_one_line(bad, field):
-  with pytest.raises(config_lib.UserError, match=rf"^w\.toml: {field}: "):
+  with pytest.raises(user_input.UserError, match=rf"^w\.toml: {field}: "):
     configs.parse_sweep({**BASE, **bad}, "w.toml")
 
 

@@ -5,7 +5,7 @@ Each ``Planner`` entry says how the planner starts (its state layout), its FSM s
 of the planner-specific ``Params`` fields (``OWN_FIELDS``) it reads, whether it has a soft
 logic and whether ``run --planner`` offers it. ``NAMES`` (the config's ``planner`` choices,
 ``study.configs.SWEEP``), ``RUN_CHOICES`` (``run --planner``) and ``unread`` (the
-fields-that-are-read rule of ``config.IGNORED``) derive from it: a new planner is one entry.
+fields-that-are-read rule of ``user_input.IGNORED``) derive from it: a new planner is one entry.
 
 Planners: ``"paper"`` (the literal Algorithms 1-2 and FSM, ``planning.fsm``), ``"robust"``
 (``planning.robust``) and ``"switch"`` (both in one program, chosen per instance by the
@@ -120,7 +120,7 @@ def readers(field: str) -> tuple[str, ...]:
 
 def unread(planner: str) -> dict[str, str]:
   """``{field: reason}``: the ``OWN_FIELDS`` that ``planner`` does not read, each with why
-  a value is refused (``config.IGNORED``)."""
+  a value is refused (``user_input.IGNORED``)."""
   entry = get(planner)
   return {field: why.format(name=planner,
                             readers=" or ".join(f"\"{r}\"" for r in readers(field)))

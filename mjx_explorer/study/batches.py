@@ -13,7 +13,7 @@ from typing import Iterator, Sequence, TypeVar
 import jax
 import numpy as np
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.study import instances as instances_lib
@@ -55,7 +55,7 @@ def make(scene: scene_lib.SceneConfig, planned: Sequence, lanes: int | None = No
   """The batch of ``planned`` padded to ``lanes`` (default: no padding).
 
   Raises:
-    config.UserError: ``<source>: world: instance <i> (...): <problem>`` for a world that
+    user_input.UserError: ``<source>: world: instance <i> (...): <problem>`` for a world that
       cannot be built (a start the Panda cannot reach).
   """
   part = pad(planned, lanes or len(planned))
@@ -65,7 +65,7 @@ def make(scene: scene_lib.SceneConfig, planned: Sequence, lanes: int | None = No
   except ValueError as err:
     bad = next(p for p in part if instances_lib.world_error(scene, p.instance))
     inst = bad.instance
-    raise config_lib.error(source or "<config>", "world", f"instance {bad.index} ({inst.maze}, "
+    raise user_input.error(source or "<config>", "world", f"instance {bad.index} ({inst.maze}, "
                            f"lateral {inst.lateral:.4g} m, heading {inst.heading:.3g} deg): "
                            f"{instances_lib.world_error(scene, inst) or err}") from None
   limits = np.array([np.inf if p.limit is None else p.limit for p in part], np.float64)

@@ -37,9 +37,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import REQUIRED, Field, error
+from mjx_explorer.user_input import REQUIRED, Field, error
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import design as design_lib
 from mjx_explorer.study import instances as instances_lib
@@ -59,7 +59,7 @@ PAPER: dict[str, dict[str, float]] = {
 METRICS = ("ct", "ed", "f_avg", "dx_max")
 PROFILES = tuple(PAPER)
 
-SCHEMA: config_lib.Schema = {
+SCHEMA: user_input.Schema = {
     "name": Field("str", None, nonempty=True), "seed": Field("int", 0, lo=0),
     "robot": Field("choice", "peg", choices=configs_lib.ROBOTS),
     "duration": Field("num", 60.0, positive=True, unit="s", hi=limits.MAX_DURATION,
@@ -139,7 +139,7 @@ def _factor(name: str, v: Any, source: str) -> tuple[float, float]:
     known = ", ".join(configs_lib.WORLD_KEYS + tuple(
         k for k, r in params_lib.RULES.items() if r.tunable and k not in scenes_lib.METHOD_FIELDS))
     raise error(source, field, f"not a physics factor (known: {known})")
-  lo, hi = config_lib.check_range(v, source, field)
+  lo, hi = user_input.check_range(v, source, field)
   if not lo < hi:
     raise error(source, field, f"empty range: lo {lo:g} >= hi {hi:g}")
   if world:
@@ -153,8 +153,8 @@ def _factor(name: str, v: Any, source: str) -> tuple[float, float]:
 
 
 def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
-  """A ``CalibrateConfig`` from a parsed TOML table; raises ``config.UserError`` (one line)."""
-  c = config_lib.check(data, SCHEMA, source)
+  """A ``CalibrateConfig`` from a parsed TOML table; raises ``user_input.UserError`` (one line)."""
+  c = user_input.check(data, SCHEMA, source)
   name = Path(source).stem if c["name"] is None else c["name"]
   if not c["factors"]:
     raise error(source, "factors", "no factors: give name = [lo, hi] for at least one")
@@ -170,7 +170,7 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
   if c["scene"] is not None:
     try:
       scene = scenes_lib.load(c["scene"])
-    except config_lib.UserError as err:
+    except user_input.UserError as err:
       raise error(source, "scene", str(err)) from None
   return CalibrateConfig(
       name, c["seed"], c["robot"], c["duration"], c["maze"], c["starts"], c["candidates"],
@@ -185,11 +185,11 @@ def _check_size(c: Mapping[str, Any], source: str) -> None:
   more than a round holds, is refused before any file (issue 26: a huge ``candidates``
   was a traceback after the manifest was written)."""
   per = 3 * c["starts"]  # the three profiles' starts of one candidate
-  config_lib.check_memory(per, config_lib.PLANNED_BYTES, source, "starts",
+  user_input.check_memory(per, user_input.PLANNED_BYTES, source, "starts",
                           "instances per candidate")
-  config_lib.check_memory((c["candidates"] + 1) * per, config_lib.PLANNED_BYTES, source,
+  user_input.check_memory((c["candidates"] + 1) * per, user_input.PLANNED_BYTES, source,
                           "candidates", "instances per round")
-  config_lib.check_memory(c["candidates"] ** 2 * len(c["factors"]), 8, source, "candidates",
+  user_input.check_memory(c["candidates"] ** 2 * len(c["factors"]), 8, source, "candidates",
                           "pairwise terms of the design (quadratic in the candidates)")
   if c["batch"] > c["candidates"] + 1:
     raise error(source, "batch", f"{c['batch']} candidates per compiled batch, more than a "
@@ -198,7 +198,7 @@ def _check_size(c: Mapping[str, Any], source: str) -> None:
 
 
 def load(path: str | Path) -> CalibrateConfig:
-  return parse(config_lib.read_toml(path), str(path))
+  return parse(user_input.read_toml(path), str(path))
 
 
 # ----------------------------------------------------------------------------- objective

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mjx_explorer import config as config_lib
-from mjx_explorer.config import UserError
+from mjx_explorer import user_input
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import calibrate as cal
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import integrity
@@ -47,7 +47,7 @@ def drop_torn_line(path: Path) -> None:
 
 def _prepare(config: cal.CalibrateConfig, out: Path) -> None:
   """The manifest: written on the first run; a resume with another config is refused."""
-  config_lib.out_folder(out, f"{config.source}: out")
+  user_input.out_folder(out, f"{config.source}: out")
   out.mkdir(parents=True, exist_ok=True)
   man = out / "calibrate.json"
   if man.exists():
@@ -199,7 +199,7 @@ def report(config: cal.CalibrateConfig, hist, complete: bool, top: int = 10) -> 
 
 def main(args: argparse.Namespace) -> int:
   """``mjx-explorer calibrate CONFIG.toml [--out DIR] [--quiet]``."""
-  data = config_lib.read_toml(args.config)
+  data = user_input.read_toml(args.config)
   if getattr(args, "scene", None):
     scenes_lib.load(args.scene)  # its errors name the --scene file, not the config's key
     data = {**data, "scene": args.scene}  # --scene replaces the config's base scene
@@ -207,7 +207,7 @@ def main(args: argparse.Namespace) -> int:
   try:
     res = run(config, args.out, quiet=args.quiet)
   except KeyboardInterrupt:
-    return config_lib.interrupted("finished candidates are in history.csv")
+    return user_input.interrupted("finished candidates are in history.csv")
   out = Path(args.out or config.out)
   if not args.quiet:
     print((out / "report.md").read_text(encoding="utf-8"))

@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 from typing import Sequence
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import configs
 from mjx_explorer.study import effects
 from mjx_explorer.study import entry

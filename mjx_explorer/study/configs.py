@@ -1,9 +1,9 @@
-"""The sweep and tuning configs: their schemas (``config.Field`` tables) and typed forms.
+"""The sweep and tuning configs: their schemas (``user_input.Field`` tables) and typed forms.
 
 ``SWEEP`` and ``TUNE`` declare every key a TOML file may hold, with its kind, default and
-limits; ``config.check`` applies them, the ``config.param_*`` helpers check the Params
+limits; ``user_input.check`` applies them, the ``user_input.param_*`` helpers check the Params
 sections against ``params.RULES``, and the cross-field rules follow here. Every failure is
-one line ``<source>: <field>: <problem>`` (``config.UserError``).
+one line ``<source>: <field>: <problem>`` (``user_input.UserError``).
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import json
 from pathlib import Path
 from typing import Any, Mapping
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import REQUIRED, Field, Range, error
+from mjx_explorer.user_input import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.planning import select
 from mjx_explorer.study import input_limits
@@ -66,7 +66,7 @@ ES_STRATEGIES = ("open_es", "cma_es")
 OPTIMIZERS = ("adam", "sgd")
 WORLD_KEYS = fields_lib.KEYS
 """Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``fields.TABLE``)."""
-GEN_ANY = config_lib.GEN_ANY
+GEN_ANY = user_input.GEN_ANY
 GENERATOR_KEYS = input_limits.GENERATOR_KEYS
 """Options of ``catalog.generate`` a tuning set's ``generator`` table may give."""
 
@@ -90,13 +90,13 @@ _WORLD = {"mazes": Field("mazes", ("maze1",), nonempty=True, any_gen=True),
           "lateral": _LATERAL, "heading": _HEADING,
           **{f.name: _world_field(f) for f in fields_lib.TABLE}}
 
-WINDOW: config_lib.Schema = {
+WINDOW: user_input.Schema = {
     "window": Field("int", 0, lo=0, unit="wall slots; 0 = a slot per wall (full scene); "
                     "opt-in, 16 passes the CPU equivalence sweep: docs/BENCHMARKS.md"),
     "window_every": Field("int", 20, lo=1, unit="control steps between refreshes")}
 """The wall window of the scene (``scene.SceneConfig.window``/``window_every``)."""
 
-SWEEP: config_lib.Schema = {
+SWEEP: user_input.Schema = {
     "name": Field("str", None, absent="the file's stem"), "seed": Field("int", 0, lo=0),
     "instances": Field("int", REQUIRED, lo=1),
     "chunk": Field("int", None, lo=1, absent="instances (one batch)"),
@@ -119,7 +119,7 @@ _SET = {"mazes": Field("mazes", ()), "n_generated": Field("int", 0, lo=0),
                            + ", ".join(GENERATOR_KEYS) + ")"),
         "starts": Field("int", 1, lo=1), "lateral": _LATERAL, "heading": _HEADING}
 
-TUNE: config_lib.Schema = {
+TUNE: user_input.Schema = {
     "name": Field("str", None, nonempty=True, absent="the file's stem"),
     "robot": Field("choice", "peg", choices=ROBOTS),
     "duration": Field("num", 4.0, positive=True, unit="s", **_DURATION), "seed": Field("int", 0, lo=0),
@@ -252,25 +252,25 @@ class SweepConfig:
 
 
 def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
-  """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``config.UserError``."""
-  c = config_lib.check(data, SWEEP, source)
-  config_lib.check_memory(c["instances"], config_lib.PLANNED_BYTES, source, "instances",
+  """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``user_input.UserError``."""
+  c = user_input.check(data, SWEEP, source)
+  user_input.check_memory(c["instances"], user_input.PLANNED_BYTES, source, "instances",
                           "instances")
   if c["chunk"] is not None and c["chunk"] > c["instances"]:  # padding lanes, no more work
     raise error(source, "chunk", f"{c['chunk']} lanes per compiled batch, more than the "
                 f"{c['instances']} instances; the rest would be padding: lower it or leave "
                 "it out")
   name = Path(source).stem if c["name"] is None else c["name"]
-  fixed = config_lib.param_values(c["params"], source)
+  fixed = user_input.param_values(c["params"], source)
   world_grid = world_grid_values(c["grid"], c["world"], source)
-  grid = config_lib.param_grid({k: v for k, v in c["grid"].items() if k not in WORLD_KEYS},
+  grid = user_input.param_grid({k: v for k, v in c["grid"].items() if k not in WORLD_KEYS},
                                source, fixed)
   order = list(c["grid"])
   grid = tuple(sorted(grid + world_grid, key=lambda kv: order.index(kv[0])))
-  rand = config_lib.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
-  # the fields-that-are-read rule (config.IGNORED): a value the planner or robot does not
+  rand = user_input.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
+  # the fields-that-are-read rule (user_input.IGNORED): a value the planner or robot does not
   # read (a reading under "robust", a variant outside "switch", ...) is refused
-  config_lib.check_read({"params": fixed, "grid": dict(grid), "random": dict(rand)}, source,
+  user_input.check_read({"params": fixed, "grid": dict(grid), "random": dict(rand)}, source,
                         c["planner"], c["robot"])
   c["backend"] = c["backend"] or default_backend()
   if c["backend"] == "c" and c["window"]:
@@ -331,7 +331,7 @@ def world_grid_values(table: Mapping, world: Mapping, source: str
     field = f"grid.{k}"
     if world.get(k) is not None:
       raise error(source, field, f"also set in [world] ({k} = [lo, hi])")
-    if not isinstance(v, list) or not v or not all(config_lib.is_num(x) for x in v):
+    if not isinstance(v, list) or not v or not all(user_input.is_num(x) for x in v):
       raise error(source, field, f"must be a non-empty list of numbers, got {v!r}")
     vals = tuple(float(x) for x in v)
     if len(set(vals)) != len(vals):
@@ -343,8 +343,8 @@ def world_grid_values(table: Mapping, world: Mapping, source: str
 
 
 def load_sweep(path: str | Path) -> SweepConfig:
-  """Reads and validates a sweep TOML file; raises ``config.UserError`` (one line)."""
-  return parse_sweep(config_lib.read_toml(path), str(path))
+  """Reads and validates a sweep TOML file; raises ``user_input.UserError`` (one line)."""
+  return parse_sweep(user_input.read_toml(path), str(path))
 
 
 # ------------------------------------------------------------------------------ tune
@@ -438,8 +438,8 @@ class TuneConfig:
 def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
   if not t["mazes"] and not t["n_generated"]:
     raise error(source, key, "no mazes: give mazes = [...] and/or n_generated > 0")
-  config_lib.check_memory((len(t["mazes"]) + t["n_generated"]) * t["starts"],
-                          config_lib.PLANNED_BYTES, source, f"{key}.starts", "instances")
+  user_input.check_memory((len(t["mazes"]) + t["n_generated"]) * t["starts"],
+                          user_input.PLANNED_BYTES, source, f"{key}.starts", "instances")
   options = input_limits.check_generator(t["generator"], source, f"{key}.generator")
   gen = tuple(sorted(options.items()))
   specs = list(t["mazes"]) + (["gen:0"] if t["n_generated"] else [])
@@ -451,7 +451,7 @@ def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
 
 def _base(fixed: Mapping[str, Any], source: str) -> dict[str, float]:
   """Every Params field: defaults < profile (default self-tuning) < [params]."""
-  values = config_lib.param_values(fixed, source)
+  values = user_input.param_values(fixed, source)
   profile = values.pop("profile", "self-tuning")
   try:
     return params_lib.to_dict(params_lib.make(profile, **values))
@@ -461,11 +461,11 @@ def _base(fixed: Mapping[str, Any], source: str) -> dict[str, float]:
 
 
 def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
-  """A ``TuneConfig`` from a parsed TOML table; raises ``config.UserError``."""
-  c = config_lib.check(data, TUNE, source)
+  """A ``TuneConfig`` from a parsed TOML table; raises ``user_input.UserError``."""
+  c = user_input.check(data, TUNE, source)
   name = Path(source).stem if c["name"] is None else c["name"]
   base = _base(c["params"], source)
-  config_lib.check_read({"params": config_lib.param_values(c["params"], source),
+  user_input.check_read({"params": user_input.param_values(c["params"], source),
                          "tune": c["tune"]}, source, "paper", c["robot"], tuned=("tune",))
   backend = c["backend"] or default_backend()
   if backend == "c" and c["estimator"] in ("grad", "blend"):
@@ -476,8 +476,8 @@ def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
     raise error(source, "params.reading", f"the relaxed planner of estimator "
                 f"\"{c['estimator']}\" implements reading 0 only (use estimator \"zeroth\" "
                 "or \"es\")")
-  names, lo, hi = config_lib.param_bounds(c["tune"], source)
-  config_lib.feasible_box(base, names, lo, hi, source)
+  names, lo, hi = user_input.param_bounds(c["tune"], source)
+  user_input.feasible_box(base, names, lo, hi, source)
   g = c["grad"]
   n_steps = int(round(c["duration"] / 0.001))
   if g["truncate"] and n_steps % g["truncate"]:
@@ -498,14 +498,14 @@ def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
   o, es = c["optimizer"], c["es"]
   n_train = (len(train.mazes) + train.n_generated) * train.starts
   if c["estimator"] == "es":  # 2P x the training instances in one program
-    config_lib.check_memory(2 * es["population"] * n_train, config_lib.PLANNED_BYTES, source,
+    user_input.check_memory(2 * es["population"] * n_train, user_input.PLANNED_BYTES, source,
                             "es.population", "instances per ES iteration")
     if es["strategy"] == "cma_es" and es["population"] < 2:
       raise error(source, "es.population", "cma_es needs a population of >= 4 (2 pairs), "
                   f"got {2 * es['population']}")
   z, b = c["zeroth"], c["blend"]
   if c["estimator"] in ("zeroth", "blend"):  # 2 pairs x the training instances in one program
-    config_lib.check_memory(2 * z["pairs"] * n_train, config_lib.PLANNED_BYTES, source,
+    user_input.check_memory(2 * z["pairs"] * n_train, user_input.PLANNED_BYTES, source,
                             "zeroth.pairs", "instances per zeroth-order estimate")
   return TuneConfig(
       name, c["robot"], c["duration"], c["seed"], c["out"] or f"runs/{name}", c["estimator"],
@@ -520,12 +520,12 @@ def _tune_world(table: Mapping, source: str) -> tuple[tuple[str, float], ...]:
   for k, v in table.items():
     if k not in WORLD_KEYS:
       raise error(source, f"world.{k}", f"unknown world field (expected {', '.join(WORLD_KEYS)})")
-    if not config_lib.is_num(v):
+    if not user_input.is_num(v):
       raise error(source, f"world.{k}", f"must be a number, got {v!r}")
     check_world_value(k, float(v), source, f"world.{k}")
   return tuple(sorted((k, float(v)) for k, v in table.items()))
 
 
 def load_tune(path: str | Path) -> TuneConfig:
-  """Reads and validates a tuning TOML file; raises ``config.UserError`` (one line)."""
-  return parse_tune(config_lib.read_toml(path), str(path))
+  """Reads and validates a tuning TOML file; raises ``user_input.UserError`` (one line)."""
+  return parse_tune(user_input.read_toml(path), str(path))

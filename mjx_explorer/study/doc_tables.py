@@ -239,10 +239,10 @@ def _markdown_tables(text: str) -> list[str]:
 
 def _calibration(root: Path, meta: Mapping):
   """The calibration config (``meta["config"]``) and the history of ``meta["data"]``."""
-  from mjx_explorer import config as config_lib  # noqa: PLC0415
+  from mjx_explorer import user_input  # noqa: PLC0415
   from mjx_explorer.study import calibrate as cal  # noqa: PLC0415
   from mjx_explorer.study import calibrate_run  # noqa: PLC0415
-  config = cal.parse(config_lib.read_toml(root / meta["config"]), meta["config"])
+  config = cal.parse(user_input.read_toml(root / meta["config"]), meta["config"])
   return config, calibrate_run.read_history(inputs.paths(root, meta)[0])
 
 

@@ -13,7 +13,7 @@ import sys
 from typing import Sequence
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.world import maze as maze_lib
 
 ERRORS = (UserError, maze_lib.MazeError, params_lib.ParamsError)

@@ -40,7 +40,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import configs, entry, results, sweep
 
 TOLERANCE = {"ct": 0.05, "ed": 0.005, "f_avg": 0.3, "dx_max": 0.003}

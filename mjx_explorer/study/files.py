@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 
 
 def _put(path: Path, text: str, mode: str) -> None:

@@ -1,7 +1,7 @@
 """The physical limits of a study's inputs (``world.limits``) applied to its config tables:
 starts inside every maze's channel, and the options of the maze generator typed by
 ``catalog.generate``'s defaults and held to the limits. Failures are one line
-``<source>: <field>: <problem>`` (``config.UserError``).
+``<source>: <field>: <problem>`` (``user_input.UserError``).
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 import inspect
 from typing import Any, Mapping
 
-from mjx_explorer import config as config_lib
-from mjx_explorer.config import Field, Range, error
+from mjx_explorer import user_input
+from mjx_explorer.user_input import Field, Range, error
 from mjx_explorer.world import catalog
 from mjx_explorer.world import limits
 
@@ -48,7 +48,7 @@ def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
       raise error(source, f, f"unknown option (expected {', '.join(GENERATOR_KEYS)})")
     default = sig[k].default
     if isinstance(default, tuple):
-      lo, hi = config_lib.check_range(v, source, f, positive=True)
+      lo, hi = user_input.check_range(v, source, f, positive=True)
       if isinstance(default[0], int) and not (float(lo).is_integer() and float(hi).is_integer()):
         raise error(source, f, f"must be a range of integers, got {v!r}")
       if k == "line_length" and hi < catalog.FIRST_LINE:
@@ -57,11 +57,11 @@ def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:
       out[k] = (int(lo), int(hi)) if isinstance(default[0], int) else (lo, hi)
       continue
     if k == "max_walls":
-      out[k] = config_lib.value(v, Field("int", lo=1), source, f)
+      out[k] = user_input.value(v, Field("int", lo=1), source, f)
       if out[k] > limits.MAX_WALLS:
         raise error(source, f, f"must be <= {limits.MAX_WALLS}, got {out[k]}")
       continue
-    x = config_lib.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
+    x = user_input.value(v, Field("num", positive=k not in ("min_x", "corner_prob"),
                                   nonneg=k == "corner_prob"), source, f)
     walls = limits.wall_problem(x if k == "wall_thickness" else limits.MIN_WALL_THICKNESS,
                                 x if k == "wall_height" else limits.MIN_WALL_HEIGHT)

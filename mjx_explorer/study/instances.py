@@ -129,7 +129,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
   dims = {getattr(geometry(s, generator), "dim", 2) for s in mazes}
   if 3 in dims:  # a 3-D maze's floor and ceiling slabs are boxes (world.scene3d)
     if len(dims) > 1:
-      from mjx_explorer.config import UserError  # noqa: PLC0415
+      from mjx_explorer.user_input import UserError  # noqa: PLC0415
       raise UserError(f"maze: {', '.join(sorted(mazes))}: planar and 3-D mazes in one batch "
                       "(the planner's vector size is one per compiled program)")
     options.setdefault("wall_geom", "box")
@@ -138,7 +138,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
   n_walls = wall_slots(mazes, generator=generator)
   window = options.get("window", 0)
   if window > n_walls:  # before any compute (XLA's top_k would fail half a minute later)
-    from mjx_explorer.config import UserError  # noqa: PLC0415
+    from mjx_explorer.user_input import UserError  # noqa: PLC0415
     raise UserError(f"{window_label}: {window} wall slots are more than the {n_walls} the "
                     f"scene holds (the most walls of its mazes, rounded up to 8); use at most "
                     f"{n_walls} (the full scene's model) or 0 (the full scene)")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import entry

@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.study import files
 from mjx_explorer.study import integrity

@@ -26,9 +26,9 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Mapping
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
-from mjx_explorer.config import UserError, error
+from mjx_explorer.user_input import UserError, error
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import fields as fields_lib
@@ -65,7 +65,7 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     if k not in keys:
       raise error(source, f"world.{k}", f"unknown world field (expected "
                   f"{', '.join(keys)})")
-    if not config_lib.is_num(v):
+    if not user_input.is_num(v):
       raise error(source, f"world.{k}", f"must be a number, got {v!r}")
     configs_lib.check_world_value(keys[k], float(v), source, f"world.{k}")
     world[keys[k]] = v
@@ -76,7 +76,7 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
                   "config or with --set)")
     if k not in params_lib.FIELDS:
       raise error(source, f"params.{k}", "unknown parameter")
-    config_lib.param_number(v, source, f"params.{k}")
+    user_input.param_number(v, source, f"params.{k}")
   try:
     params_lib.make(**params)
   except params_lib.ParamsError as err:
@@ -94,7 +94,7 @@ def load(path: str | Path | None) -> Scene | None:
   """Reads and validates a scene preset (None: no preset)."""
   if path is None:
     return None
-  return parse(config_lib.read_toml(path), str(path))
+  return parse(user_input.read_toml(path), str(path))
 
 
 def apply_instance(inst: instances_lib.Instance, scene: Scene | None) -> instances_lib.Instance:
@@ -126,11 +126,11 @@ def sweep_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
 
 def load_sweep(path: str | Path, scene: str | Path | None = None) -> configs_lib.SweepConfig:
   """The sweep config of the TOML file ``path`` with the scene preset ``scene`` merged in
-  (``sweep_data``; None: ``configs.load_sweep``); raises ``config.UserError`` (one line)."""
+  (``sweep_data``; None: ``configs.load_sweep``); raises ``user_input.UserError`` (one line)."""
   preset = load(scene)
   if preset is None:
     return configs_lib.load_sweep(path)
-  return configs_lib.parse_sweep(sweep_data(config_lib.read_toml(path), preset), str(path))
+  return configs_lib.parse_sweep(sweep_data(user_input.read_toml(path), preset), str(path))
 
 
 def tune_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:

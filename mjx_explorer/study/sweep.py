@@ -39,7 +39,7 @@ from typing import Callable
 
 import numpy as np
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
@@ -104,7 +104,7 @@ def plan(config: SweepConfig) -> list[instances_lib.Planned]:
   """Every instance of the sweep, its parameters validated (before any compute).
 
   Raises:
-    config.UserError: ``<source>: <section>.<field>: instance <i>: <problem>``.
+    user_input.UserError: ``<source>: <section>.<field>: instance <i>: <problem>``.
   """
   planned = [plan_one(config, i) for i in range(config.instances)]
   try:
@@ -114,7 +114,7 @@ def plan(config: SweepConfig) -> list[instances_lib.Planned]:
       try:
         params_lib.validate(params_lib.Params(**p.values))
       except params_lib.ParamsError as err:
-        raise config_lib.error(config.source, _blame(config, str(err)),
+        raise user_input.error(config.source, _blame(config, str(err)),
                                f"instance {p.index} (cell {p.cell}): {err}") from None
   return planned
 
@@ -151,7 +151,7 @@ def scene_config(config: SweepConfig, planned):
                                    window=config.window, window_every=config.window_every,
                                    window_label=f"{config.source}: window")
   except maze_lib.MazeError as err:
-    raise config_lib.UserError(f"{config.source}: world.mazes: {err}") from None
+    raise user_input.UserError(f"{config.source}: world.mazes: {err}") from None
 
 
 PLAN_NOTE = 20000
@@ -165,7 +165,7 @@ def check_starts(config: SweepConfig, planned, scene) -> None:
   extreme ``lateral``: a start out of the Panda's reach fails here, before any file.
 
   Raises:
-    config.UserError: as ``batches.make`` (``<source>: world: instance <i> ...``).
+    user_input.UserError: as ``batches.make`` (``<source>: world: instance <i> ...``).
   """
   by_maze: dict[str, list] = {}
   for p in planned:
@@ -206,7 +206,7 @@ class SweepResult:
 def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
         max_chunks: int | None = None,
         on_chunk: Callable[[int], None] | None = None) -> SweepResult:
-  """Runs (or resumes) a sweep into ``out`` (default ``config.out``).
+  """Runs (or resumes) a sweep into ``out`` (default ``user_input.out``).
 
   Args:
     max_chunks: stop after running this many chunks (None: all); the sweep resumes later.
@@ -215,7 +215,7 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
     a ``SweepResult``; the summary (also printed unless quiet, and written) once complete.
   """
   out = Path(out or config.out)
-  config_lib.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
+  user_input.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
   if not quiet and config.instances > PLAN_NOTE:  # ~0.5 ms each on one core
     print(f"sweep {config.name}: planning {config.instances} instances (about "
           f"{config.instances * 5e-4:.0f} s)", file=sys.stderr)
@@ -237,7 +237,7 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
 def _has_rows(out: Path, dim: int = 2) -> bool:
   try:
     return bool(results_lib.read_results(out / "results.csv", dim=dim)[0].lines)
-  except config_lib.UserError:
+  except user_input.UserError:
     return True  # a file this start did not write: leave it
 
 
@@ -324,5 +324,5 @@ def main(args: argparse.Namespace) -> int:
   try:
     result = run(config, args.out, quiet=args.quiet)
   except KeyboardInterrupt:
-    return config_lib.interrupted("finished chunks are in results.csv")
+    return user_input.interrupted("finished chunks are in results.csv")
   return 0 if result.complete else 1

@@ -61,7 +61,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from mjx_explorer import config as config_lib
+from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import differentiable
 from mjx_explorer.loop import metrics as metrics_lib
@@ -114,7 +114,7 @@ def geometries(config: TuneConfig, key: str) -> list[tuple[str, maze_lib.Geometr
     try:
       out.append((spec, instances_lib.geometry(spec, ms.generator)))
     except (maze_lib.MazeError, RuntimeError, TypeError, ValueError) as err:
-      raise config_lib.error(
+      raise user_input.error(
           config.source, f"{key}.generator" if spec.startswith("gen:") else f"{key}.mazes",
           f"{spec}: {str(err).splitlines()[0]}") from None
   return out
@@ -131,7 +131,7 @@ def instances(config: TuneConfig, key: str, scene: scene_lib.SceneConfig,
     worlds = instances_lib.worlds(scene, insts, ms.generator)
   except ValueError:  # a start out of reach: name its maze
     bad = next(i for i in insts if instances_lib.world_error(scene, i, ms.generator))
-    raise config_lib.error(config.source, f"{key}.mazes", f"{bad.maze}: "
+    raise user_input.error(config.source, f"{key}.mazes", f"{bad.maze}: "
                            f"{instances_lib.world_error(scene, bad, ms.generator)}") from None
   length = dict(geoms)
   return Instances(tuple(f"{i.maze}#{j % ms.starts}" for j, i in enumerate(insts)),
@@ -158,11 +158,11 @@ def check_dims(config: TuneConfig, train_g, held_g) -> int:
   key, spec = three[0]
   flat = [(k, s) for (k, s), d in dims.items() if d != 3]
   if flat:
-    raise config_lib.error(config.source, f"{flat[0][0]}.mazes",
+    raise user_input.error(config.source, f"{flat[0][0]}.mazes",
                            f"{flat[0][1]} is planar and {key}.mazes' {spec} is 3-D: one "
                            "tuning run has one planner vector size")
   if config.estimator in ("grad", "blend"):
-    raise config_lib.error(config.source, "estimator",
+    raise user_input.error(config.source, "estimator",
                            f"{config.estimator!r} (the pathwise gradient) is planar (the relaxed "
                            f"planner and soft metrics of loop/differentiable.py), and "
                            f"{key}.mazes' {spec} is 3-D: use \"zeroth\" or \"es\"")
@@ -598,8 +598,8 @@ def main(args: argparse.Namespace) -> int:
   """``mjx-explorer tune CONFIG.toml [--out DIR] [--quiet]``."""
   scene = scenes_lib.load(getattr(args, "scene", None))
   config = (load_config(args.config) if scene is None else configs_lib.parse_tune(
-      scenes_lib.tune_data(config_lib.read_toml(args.config), scene), args.config))
-  config_lib.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
+      scenes_lib.tune_data(user_input.read_toml(args.config), scene), args.config))
+  user_input.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
   tuner = Tuner(config)  # builds every maze and world: input errors surface before compute
   try:
     run(config, args.out, quiet=args.quiet, tuner=tuner)

@@ -21,7 +21,7 @@ from typing import Sequence
 
 import jax
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import table_inputs
 from mjx_explorer.study import entry
 from mjx_explorer.study import tune

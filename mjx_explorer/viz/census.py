@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import census_run
 from mjx_explorer.study import entry
 from mjx_explorer.study import instances as instances_lib

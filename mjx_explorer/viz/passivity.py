@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from mjx_explorer.config import UserError
+from mjx_explorer.user_input import UserError
 from mjx_explorer.study import entry
 from mjx_explorer.study import passivity
 from mjx_explorer.study import summary
