@@ -6,7 +6,7 @@ deprecated), and jax has no public way to ask whether its backends exist yet wit
 creating them (``jax._src.xla_bridge._backends``). Every user imports them from here, so an
 upgrade that moves one breaks this module only, and ``check`` (run by tests/test_compat.py)
 names what moved and where it was. The imports happen at the first call: importing this
-module imports neither mujoco nor jax (``_xla_flags`` runs before jax starts its backend).
+module imports neither mujoco nor jax (``xla_flags`` runs before jax starts its backend).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ PRIVATE: tuple[tuple[str, str], ...] = (
      "(control.sensing.true_contact_force)"),
     ("mujoco.mjx.Data._impl.contact", "the step's contacts: geom1, geom2, dim, frame "
      "(control.sensing.true_contact_force)"),
-    (f"{XLA_BRIDGE}._backends", "whether jax created its backends (_xla_flags: a flag set "
+    (f"{XLA_BRIDGE}._backends", "whether jax created its backends (xla_flags: a flag set "
      "after that is ignored)"),
 )
 """(the private name, what this package takes from it and where)."""

@@ -16,13 +16,13 @@ oracle tests then compare outcomes and metrics to stated tolerances instead of t
 
 import platform
 
-from mjx_explorer import _xla_flags  # importing the package also sets the fusion flag
+from mjx_explorer import xla_flags  # importing the package also sets the fusion flag
 
 ORACLE_ISA = "AVX2"
 """The instruction-set cap the regression oracles were made under."""
 
 if platform.machine().lower() in ("x86_64", "amd64"):  # the cap names x86 vector units
-  _xla_flags.pin_isa(ORACLE_ISA)
+  xla_flags.pin_isa(ORACLE_ISA)
 
 import mjx_explorer  # noqa: E402,F401
 

@@ -249,10 +249,10 @@ def test_end_to_end_one_line_and_no_warp_lines(tmp_path):
 
 
 def test_warp_lines_are_dropped_and_nothing_else():
-  from mjx_explorer import _warp_quiet
+  from mjx_explorer import warp_quiet
   text = ("Failed to import warp: No module named 'warp'\nkeep me\n"
           "Failed to import mujoco_warp: No module named 'warp'\nFailed to import x\n")
-  assert _warp_quiet.drop_warp_lines(text) == "keep me\nFailed to import x\n"
+  assert warp_quiet.drop_warp_lines(text) == "keep me\nFailed to import x\n"
   code = ("import mjx_explorer, importlib.util, mujoco.mjx; "
           "print('warp' if importlib.util.find_spec('warp') else 'absent')")
   out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

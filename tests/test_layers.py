@@ -12,7 +12,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "mjx_explorer"
 
-CORE = ("__init__", "_xla_flags", "_warp_quiet", "compat", "pytree", "params", "safe_math",
+CORE = ("__init__", "xla_flags", "warp_quiet", "compat", "pytree", "params", "safe_math",
         "progress")
 """Ground floor: modules directly in the package that import no other layer."""
 

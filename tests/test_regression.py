@@ -32,7 +32,7 @@ import pytest
 
 import conftest
 import oracle_compare
-from mjx_explorer import _xla_flags
+from mjx_explorer import xla_flags
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
 
@@ -42,8 +42,8 @@ SWEEP = ROOT / "examples" / "sweep_small.toml"
 TUNE = ROOT / "examples" / "tune_small.toml"
 CENSUS_ARGS = ["--per-shipped", "2", "--n-gen", "4", "--seed", "1", "--backend", "mjx"]  # pinned
 CHUNK = 32
-EXACT = (_xla_flags.max_isa() == conftest.ORACLE_ISA
-         and _xla_flags.effective_isa() == conftest.ORACLE_ISA)
+EXACT = (xla_flags.max_isa() == conftest.ORACLE_ISA
+         and xla_flags.effective_isa() == conftest.ORACLE_ISA)
 """Whether this process compiles for the oracles' ISA: compare text, else tolerances."""
 
 
@@ -101,9 +101,9 @@ def test_oracle_instruction_set_is_pinned():
   import platform
   if platform.machine().lower() not in ("x86_64", "amd64"):
     pytest.skip("not an x86-64 host: no ISA cap, the oracles compare to tolerances")
-  assert _xla_flags.max_isa() is not None
-  if _xla_flags.max_isa() == conftest.ORACLE_ISA:
-    assert EXACT == (_xla_flags.effective_isa() == conftest.ORACLE_ISA)
+  assert xla_flags.max_isa() is not None
+  if xla_flags.max_isa() == conftest.ORACLE_ISA:
+    assert EXACT == (xla_flags.effective_isa() == conftest.ORACLE_ISA)
 
 
 def test_tolerances_can_fail():

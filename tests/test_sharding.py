@@ -1,7 +1,7 @@
 """Tests of multi-device sweeps (mjx_explorer.study.sharding): 2 fake CPU devices give 1 device's rows.
 
 XLA creates its CPU devices once per process, so each sweep runs in a subprocess with
-``--xla_force_host_platform_device_count`` = 1 or 2 (and the CPU flag of ``_xla_flags``).
+``--xla_force_host_platform_device_count`` = 1 or 2 (and the CPU flag of ``xla_flags``).
 The sweep is test_sweep's config, shortened: 5 instances in chunks of 3 (the last padded
 from 2 to 3 lanes by the sweep; on 2 devices every chunk is padded again from 3 to 4 lanes,
 2 per device), the floating peg, 2.5 s episodes.

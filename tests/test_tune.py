@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import conftest
-from mjx_explorer import _xla_flags
+from mjx_explorer import xla_flags
 
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
@@ -241,7 +241,7 @@ heading = [-5.0, 5.0]
 # The grad run compiles the gradient program for minutes: `slow` (the suite's budget). The
 # gradient itself is checked against finite differences above; the CLI loop by "es".
 _OTHER_ISA = pytest.mark.skipif(
-    _xla_flags.max_isa() != conftest.ORACLE_ISA,
+    xla_flags.max_isa() != conftest.ORACLE_ISA,
     reason="measured 2026-12-18: under --xla_cpu_max_isa=SSE4_2 the 4-iteration ES raised the "
            "held-out objective (12.89 -> 15.09): that it falls is a property of the AVX2 program's "
            "rounding, not of the estimator; issue 28's seeded comparison with intervals is the test")

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import pytest
 from mujoco import mjx
 
-from mjx_explorer import _xla_flags
+from mjx_explorer import xla_flags
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene
 
@@ -26,7 +26,7 @@ def test_flag_appended_to_existing_flags_on_cpu():
   out = _run("import os, mjx_explorer; print(os.environ['XLA_FLAGS'])",
              XLA_FLAGS="--xla_dump_to=/tmp/nowhere", JAX_PLATFORMS="cpu")
   assert out.returncode == 0, out.stderr
-  assert out.stdout.split() == ["--xla_dump_to=/tmp/nowhere", _xla_flags.FLAG]
+  assert out.stdout.split() == ["--xla_dump_to=/tmp/nowhere", xla_flags.FLAG]
 
 
 def test_gpu_runs_left_alone():
@@ -37,7 +37,7 @@ def test_gpu_runs_left_alone():
 
 
 def test_flag_in_force_in_this_process():
-  assert _xla_flags.FLAG in os.environ.get("XLA_FLAGS", "").split()
+  assert xla_flags.FLAG in os.environ.get("XLA_FLAGS", "").split()
 
 
 def test_seven_dof_batched_step_stays_fast():
@@ -74,22 +74,22 @@ def test_instruction_set_decides_the_rounding():
   float32 program under two ISA caps gives other bits (FMA and the vector width change the
   order of the sums), and under one cap it is repeatable. Hence the suite's pin
   (conftest.ORACLE_ISA) and the tolerance path of tests/oracle_compare.py."""
-  if _xla_flags.host_isa() not in ("AVX2",) + _xla_flags.ISA_LEVELS[3:]:
+  if xla_flags.host_isa() not in ("AVX2",) + xla_flags.ISA_LEVELS[3:]:
     pytest.skip("host below AVX2: the AVX2 cap cannot be reached")
-  out = {isa: _run(_ROUNDING, XLA_FLAGS=f"{_xla_flags.ISA_FLAG}={isa}", JAX_PLATFORMS="cpu")
+  out = {isa: _run(_ROUNDING, XLA_FLAGS=f"{xla_flags.ISA_FLAG}={isa}", JAX_PLATFORMS="cpu")
          for isa in ("SSE4_2", "AVX2")}
-  again = _run(_ROUNDING, XLA_FLAGS=f"{_xla_flags.ISA_FLAG}=AVX2", JAX_PLATFORMS="cpu")
+  again = _run(_ROUNDING, XLA_FLAGS=f"{xla_flags.ISA_FLAG}=AVX2", JAX_PLATFORMS="cpu")
   assert all(o.returncode == 0 for o in (*out.values(), again)), [o.stderr for o in out.values()]
   assert out["SSE4_2"].stdout != out["AVX2"].stdout
   assert again.stdout == out["AVX2"].stdout
 
 
 def test_isa_helpers():
-  assert _xla_flags.max_isa("--a --xla_cpu_max_isa=avx --xla_cpu_max_isa=AVX2") == "AVX2"
-  assert _xla_flags.max_isa("--a") is None
+  assert xla_flags.max_isa("--a --xla_cpu_max_isa=avx --xla_cpu_max_isa=AVX2") == "AVX2"
+  assert xla_flags.max_isa("--a") is None
   info = "processor: 0\nflags\t\t: fpu sse4_2 avx avx2 fma\n"
-  assert _xla_flags.host_isa(info) == "AVX2"
-  assert _xla_flags.host_isa("flags : sse4_2 avx avx2\n") == "AVX"  # AVX2 needs FMA too
-  assert _xla_flags.host_isa("no flags line") is None
+  assert xla_flags.host_isa(info) == "AVX2"
+  assert xla_flags.host_isa("flags : sse4_2 avx avx2\n") == "AVX"  # AVX2 needs FMA too
+  assert xla_flags.host_isa("no flags line") is None
   with pytest.raises(ValueError, match="xla_cpu_max_isa"):
-    _xla_flags.pin_isa("AVX3")
+    xla_flags.pin_isa("AVX3")
