@@ -23,6 +23,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer import run_flags
 from mjx_explorer.user_input import UserError, _read_text, read_toml
 from mjx_explorer.study import entry as study_entry  # the one-line parser errors
+from mjx_explorer.study import files as files_lib  # a full disk is one line naming the file
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import limits as limits_lib
 
@@ -150,7 +151,8 @@ RUN_FLAGS: user_input.Schema = {
     "noise": user_input.Field("num", None, nonneg=True, unit="N m"),
     "window": user_input.Field("int", 0, lo=0, unit="wall slots"),
     "window_every": user_input.Field("int", 20, lo=1, unit="control steps")}
-"""The numeric flags of ``run`` (``user_input.check_flags``; world-field flags: ``fields.check``)."""
+"""The numeric flags of ``run`` (``user_input.check_flags``; world-field flags:
+``fields.check``)."""
 
 
 def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
@@ -161,7 +163,7 @@ def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:
                           "instances (--batch x profiles)")
   if args.maze.startswith("gen:") and not args.maze[4:].isdigit():
     raise UserError(f"--maze {args.maze}: expected gen:<seed>, a seed >= 0 (e.g. gen:7)")
-  user_input.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
+  files_lib.out_folder(args.out or f"runs/{Path(args.maze).stem}", "--out")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -282,9 +284,8 @@ def cmd_run(args: argparse.Namespace) -> int:
       rows.append((p, per[0], float(param_sets[j].f_abort)))
     result["profiles"][p] = entry
   print(table_lib.run_table(rows))
-  from mjx_explorer.study import files  # a full disk is one line naming the file
-  files.write_atomic(out / "metrics.json", json.dumps(summary_lib.jsonable(result), indent=1,
-                                                      allow_nan=False) + "\n")
+  files_lib.write_atomic(out / "metrics.json",
+                         json.dumps(summary_lib.jsonable(result), indent=1, allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:
     why = ("--no-plot" if args.no_plot else f"{len(instances)} instances, more than the "
@@ -342,9 +343,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
             "instance": dataclasses.asdict(inst),
             "params": vals, "sweep_row": before, "metrics": cells, "identical": not diff,
             "differences": diff}
-  from mjx_explorer.study import files  # a full disk is one line naming the file
-  files.write_atomic(out / "metrics.json", json.dumps(summary_lib.jsonable(result), indent=1,
-                                                      allow_nan=False) + "\n")
+  files_lib.write_atomic(out / "metrics.json",
+                         json.dumps(summary_lib.jsonable(result), indent=1, allow_nan=False) + "\n")
   written = [out / "metrics.json"]
   if trace is None:
     print("no plot: --no-plot", file=sys.stderr)

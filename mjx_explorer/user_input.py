@@ -33,38 +33,6 @@ def _read_text(path: str | Path) -> str:
                     f"offset {err.start})") from None
 
 
-INTERRUPTED = 130
-"""The exit code of a command stopped by Ctrl-C (``interrupted``)."""
-
-
-def interrupted(kept: str) -> int:
-  """After Ctrl-C: one line saying that ``kept`` holds the finished work and the same command
-  resumes; returns the exit code, ``INTERRUPTED``. The command catches ``KeyboardInterrupt``
-  around its own run and calls this."""
-  import sys  # noqa: PLC0415
-  print(f"\nmjx-explorer: interrupted; {kept}: run the same command to resume",
-        file=sys.stderr)
-  return INTERRUPTED
-
-
-def out_folder(path: str | Path, label: str) -> Path:
-  """An output folder checked before any compute: not a file, under a writable folder.
-
-  Raises:
-    UserError: ``<label>: <path> ...`` (label: ``--out`` or ``<config>: out``).
-  """
-  import os
-  path = Path(path)
-  if path.exists() and not path.is_dir():
-    raise UserError(f"{label}: {path} is a file, not a folder")
-  base = next(p for p in (path, *path.parents) if p.exists())
-  if not base.is_dir():
-    raise UserError(f"{label}: {path}: {base} is a file, not a folder")
-  if not os.access(base, os.W_OK | os.X_OK):
-    raise UserError(f"{label}: {path}: {base} is not writable")
-  return path
-
-
 def read_toml(path: str | Path) -> dict:
   """A TOML config file as a dict; unreadable or invalid files are ``UserError``s."""
   import tomllib

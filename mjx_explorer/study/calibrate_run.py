@@ -20,6 +20,7 @@ from mjx_explorer import user_input
 from mjx_explorer.user_input import UserError
 from mjx_explorer.study import calibrate as cal
 from mjx_explorer.study import configs as configs_lib
+from mjx_explorer.study import files as files_lib
 from mjx_explorer.study import integrity
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import scenes as scenes_lib
@@ -47,7 +48,7 @@ def drop_torn_line(path: Path) -> None:
 
 def _prepare(config: cal.CalibrateConfig, out: Path) -> None:
   """The manifest: written on the first run; a resume with another config is refused."""
-  user_input.out_folder(out, f"{config.source}: out")
+  files_lib.out_folder(out, f"{config.source}: out")
   out.mkdir(parents=True, exist_ok=True)
   man = out / "calibrate.json"
   if man.exists():
@@ -207,7 +208,7 @@ def main(args: argparse.Namespace) -> int:
   try:
     res = run(config, args.out, quiet=args.quiet)
   except KeyboardInterrupt:
-    return user_input.interrupted("finished candidates are in history.csv")
+    return files_lib.interrupted("finished candidates are in history.csv")
   out = Path(args.out or config.out)
   if not args.quiet:
     print((out / "report.md").read_text(encoding="utf-8"))

@@ -1,4 +1,6 @@
-"""The file layer of the studies: every file a sweep, a tuning or a calibration writes.
+"""The file layer of the studies: every file a sweep, a tuning or a calibration writes,
+the output folder checked before any compute (``out_folder``) and the Ctrl-C line that says
+what is kept (``interrupted``).
 
 Two ways to write, both through the one primitive ``_put`` (open, write, flush, fsync):
 ``write_atomic`` (a whole file: a sibling ``.tmp`` then ``os.replace``, so a reader sees the
@@ -12,6 +14,7 @@ the file, not a traceback; what was on disk before stays, so the same command re
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 from mjx_explorer.user_input import UserError
@@ -52,3 +55,33 @@ def append(path: str | Path, text: str) -> None:
     _put(path, text, "a")
   except OSError as err:
     raise _fault(path, err) from None
+
+
+INTERRUPTED = 130
+"""The exit code of a command stopped by Ctrl-C (``interrupted``)."""
+
+
+def interrupted(kept: str) -> int:
+  """After Ctrl-C: one line saying that ``kept`` holds the finished work and the same command
+  resumes; returns the exit code, ``INTERRUPTED``. The command catches ``KeyboardInterrupt``
+  around its own run and calls this."""
+  print(f"\nmjx-explorer: interrupted; {kept}: run the same command to resume",
+        file=sys.stderr)
+  return INTERRUPTED
+
+
+def out_folder(path: str | Path, label: str) -> Path:
+  """An output folder checked before any compute: not a file, under a writable folder.
+
+  Raises:
+    UserError: ``<label>: <path> ...`` (label: ``--out`` or ``<config>: out``).
+  """
+  path = Path(path)
+  if path.exists() and not path.is_dir():
+    raise UserError(f"{label}: {path} is a file, not a folder")
+  base = next(p for p in (path, *path.parents) if p.exists())
+  if not base.is_dir():
+    raise UserError(f"{label}: {path}: {base} is a file, not a folder")
+  if not os.access(base, os.W_OK | os.X_OK):
+    raise UserError(f"{label}: {path}: {base} is not writable")
+  return path

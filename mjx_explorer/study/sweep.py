@@ -43,6 +43,7 @@ from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
+from mjx_explorer.study import files as files_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer import progress as progress_lib
 from mjx_explorer.study import results as results_lib
@@ -215,7 +216,7 @@ def run(config: SweepConfig, out: str | Path | None = None, quiet: bool = True,
     a ``SweepResult``; the summary (also printed unless quiet, and written) once complete.
   """
   out = Path(out or config.out)
-  user_input.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
+  files_lib.out_folder(out, f"{config.source}: out" if out == Path(config.out) else "--out")
   if not quiet and config.instances > PLAN_NOTE:  # ~0.5 ms each on one core
     print(f"sweep {config.name}: planning {config.instances} instances (about "
           f"{config.instances * 5e-4:.0f} s)", file=sys.stderr)
@@ -324,5 +325,5 @@ def main(args: argparse.Namespace) -> int:
   try:
     result = run(config, args.out, quiet=args.quiet)
   except KeyboardInterrupt:
-    return user_input.interrupted("finished chunks are in results.csv")
+    return files_lib.interrupted("finished chunks are in results.csv")
   return 0 if result.complete else 1

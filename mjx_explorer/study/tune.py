@@ -70,6 +70,7 @@ from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import estimators as est_lib
+from mjx_explorer.study import files as files_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study.configs import (MazeSet, Objective, TuneConfig, load_tune as load_config,
@@ -599,7 +600,7 @@ def main(args: argparse.Namespace) -> int:
   scene = scenes_lib.load(getattr(args, "scene", None))
   config = (load_config(args.config) if scene is None else configs_lib.parse_tune(
       scenes_lib.tune_data(user_input.read_toml(args.config), scene), args.config))
-  user_input.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
+  files_lib.out_folder(args.out or config.out, "--out" if args.out else f"{config.source}: out")
   tuner = Tuner(config)  # builds every maze and world: input errors surface before compute
   try:
     run(config, args.out, quiet=args.quiet, tuner=tuner)
