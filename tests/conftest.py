@@ -7,11 +7,15 @@ together. The order changes nothing a test checks: every test is independent.
 
 XLA compiles CPU code for the host's instruction set, and the regression oracles are compared
 as text, so the suite caps the instruction set at ``ORACLE_ISA`` (``--xla_cpu_max_isa``, set
-here before jax starts, inherited by the xdist workers and every subprocess a test starts):
-every x86-64 host with at least AVX2 then compiles the same program and rounds alike. A cap
-already in ``XLA_FLAGS`` wins (that is how the suite is checked under another ISA); the
-oracle tests then compare outcomes and metrics to stated tolerances instead of text
-(tests/oracle.py, tests/data/regression/README.md).
+here before jax starts, inherited by the xdist workers and every subprocess a test starts).
+The cap is not the whole story: on an AVX-512 host (AMD EPYC, 2026-12-24) the same wheels
+under the AVX2 cap gave other last bits in 25 of the 32 rows of the sweep oracle's first
+chunk (outcomes unchanged), so the program also depends on the host CPU beyond the cap (its
+model, which LLVM tunes for). The oracles are therefore compared as text only where the
+cap in force and the host's own highest ISA are both ``ORACLE_ISA`` (``exact_oracle``), and
+to stated tolerances everywhere else (tests/oracle_compare.py,
+tests/data/regression/README.md). A cap already in ``XLA_FLAGS`` wins (that is how the suite
+is checked under another ISA).
 """
 
 import platform
@@ -19,7 +23,16 @@ import platform
 from mjx_explorer import xla_flags  # importing the package also sets the fusion flag
 
 ORACLE_ISA = "AVX2"
-"""The instruction-set cap the regression oracles were made under."""
+"""The instruction-set cap the regression oracles were made under, on a host whose own
+highest ISA was AVX2 too (a 2-core AMD EPYC without AVX-512)."""
+
+
+def exact_oracle() -> bool:
+  """Whether this process can give the oracles' bits: the cap in force, the ISA XLA compiles
+  for and the host's own highest ISA are all ``ORACLE_ISA`` (module docstring: the same cap
+  on an AVX-512 host rounds otherwise)."""
+  return (xla_flags.max_isa() == ORACLE_ISA and xla_flags.effective_isa() == ORACLE_ISA
+          and xla_flags.host_isa() == ORACLE_ISA)
 
 if platform.machine().lower() in ("x86_64", "amd64"):  # the cap names x86 vector units
   xla_flags.pin_isa(ORACLE_ISA)

@@ -42,9 +42,9 @@ SWEEP = ROOT / "examples" / "sweep_small.toml"
 TUNE = ROOT / "examples" / "tune_small.toml"
 CENSUS_ARGS = ["--per-shipped", "2", "--n-gen", "4", "--seed", "1", "--backend", "mjx"]  # pinned
 CHUNK = 32
-EXACT = (xla_flags.max_isa() == conftest.ORACLE_ISA
-         and xla_flags.effective_isa() == conftest.ORACLE_ISA)
-"""Whether this process compiles for the oracles' ISA: compare text, else tolerances."""
+EXACT = conftest.exact_oracle()
+"""Whether this process compiles the oracles' program (their ISA cap on a host like theirs):
+compare text, else tolerances."""
 
 
 def _lines(path: Path) -> list[str]:
@@ -102,8 +102,8 @@ def test_oracle_instruction_set_is_pinned():
   if platform.machine().lower() not in ("x86_64", "amd64"):
     pytest.skip("not an x86-64 host: no ISA cap, the oracles compare to tolerances")
   assert xla_flags.max_isa() is not None
-  if xla_flags.max_isa() == conftest.ORACLE_ISA:
-    assert EXACT == (xla_flags.effective_isa() == conftest.ORACLE_ISA)
+  if xla_flags.host_isa() not in (None, conftest.ORACLE_ISA):
+    assert not EXACT  # a host unlike the oracles' compares to tolerances (conftest)
 
 
 def test_tolerances_can_fail():
