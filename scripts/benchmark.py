@@ -70,6 +70,7 @@ from mjx_explorer.planning import fsm as planner_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 DEFAULT_MAZES = ("maze1", "maze2", "maze3", "l_corner", "gen:0", "gen:1", "gen:2", "gen:3")
 """Shipped and generated mazes without clutter (40 wall slots), cycled over the batch."""
@@ -117,7 +118,7 @@ class Scene:
     self.worlds = instances_lib.worlds(self.scene, insts)
     self.state = jax.jit(functools.partial(rollout.init_batch, self.cfg))(
         self.model, self.worlds, instances_lib.keys(insts))
-    self.shortest = min(instances_lib.geometry(s).length for s in mazes)
+    self.shortest = min(catalog.geometry(s).length for s in mazes)
 
   def batch(self, n: int) -> tuple[scene_lib.World, rollout.State]:
     state = tile(self.state, n)

@@ -146,7 +146,7 @@ def test_scene_presets_load_and_merge_where_the_config_is_silent(tmp_path):
   s = scenes.parse({"world": {"friction": 0.3, "channel_width": 0.044},
                     "params": {"latency": 5.0, "noise_std": 0.1}}, "s.toml")
   data = user_input.read_toml(root / "examples" / "sweep_small.toml")
-  c = sweep.parse_config(scenes.sweep_data(data, s), "x.toml")
+  c = configs.parse_sweep(scenes.sweep_data(data, s), "x.toml")
   assert c.channel_width == (0.044, 0.044) and dict(c.params)["latency"] == 5.0
   assert c.friction == tuple(data["world"]["friction"])  # the config's own range wins
   p = sweep.plan(c)[0]

@@ -71,7 +71,7 @@ def lanes(maze_path):
   worlds = instances_lib.worlds(cfg.scene, insts)
   m = scene.put_model(cfg.scene)
   res = jax.jit(lambda w, p, k: rollout.rollout(cfg, m, w, p, k))(
-      worlds, instances_lib.stack_params(ps), instances_lib.keys(insts))
+      worlds, params_lib.stack(ps), instances_lib.keys(insts))
   met = rollout.metrics(cfg, res)
   return names, np.asarray(res.state.d.qpos[:, :3]), met
 

@@ -18,6 +18,7 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import limits
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -105,14 +106,14 @@ def test_a_maze_without_the_fields_is_the_model_of_before():
   """No screw slots: no screw fields, so the per-instance model and its program are those of
   before they existed. Screws without mass or friction: exactly the model's values."""
   plain = scene_lib.make_world(scene_lib.SceneConfig(robot="peg", n_walls=8),
-                               instances_lib.geometry("l_corner"))
+                               catalog.geometry("l_corner"))
   assert all(getattr(plain, f) is None for f in scene_lib.SCREW_FIELDS)
   m = scene_lib.put_model(scene_lib.SceneConfig(robot="peg", n_walls=8))
   assert set(scene_lib._fields_of(plain)) == set(scene_lib.MODEL_FIELDS)
   axes = scene_lib.model_in_axes(m, plain)
   assert axes.body_mass is None and axes.geom_pos == 0
   cfg = scene_lib.SceneConfig(robot="peg", n_walls=40, n_clutter=4)
-  w = scene_lib.make_world(cfg, instances_lib.geometry("maze1_cluttered"))
+  w = scene_lib.make_world(cfg, catalog.geometry("maze1_cluttered"))
   mc = scene_lib.model(cfg)
   for f in scene_lib.SCREW_FIELDS:
     np.testing.assert_array_equal(getattr(w, f), getattr(mc, f), err_msg=f)

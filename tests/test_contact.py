@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import contact as contact_lib
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import scene
+from mjx_explorer.world import catalog
 
 F_NORMAL = 20.0   # N, pushed into the wall
 V_DRIVE = 0.08    # m/s, velocity target along the wall
@@ -28,7 +28,7 @@ STEPS, SETTLE = 600, 300
 
 
 def _setup(**contact):
-  g = instances_lib.geometry("l_corner")
+  g = catalog.geometry("l_corner")
   cfg = scene.SceneConfig(robot="peg", n_walls=8)
   world = scene.make_world(cfg, g, **contact)
   along = np.array([*g.entry_dir, 0.0])

@@ -58,7 +58,7 @@ def run():
                               duration=DURATION, trace_every=1)
   worlds, keys = instances_lib.worlds(cfg.scene, insts), instances_lib.keys(insts)
   m = scene.put_model(cfg.scene)
-  stacked = instances_lib.stack_params(ps)
+  stacked = params.stack(ps)
   res = jax.jit(lambda w, p, k: rollout.advance(
       cfg, m, w, p, rollout.init_batch(cfg, m, w, k), cfg.n_steps, observe=_observe))(
           worlds, stacked, keys)

@@ -25,6 +25,7 @@ from mjx_explorer.study import sweep
 from mjx_explorer.world import fields
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 SWEEP = """\
 name = "t"
@@ -152,7 +153,7 @@ def test_the_nominal_scene_has_no_floor_and_a_floor_gap_needs_one():
                                or mc.geom_contype[b] & mc.geom_conaffinity[a])
   assert collides(idx.floor_geom, idx.peg_geom)
   assert not any(collides(idx.floor_geom, g) for g in idx.wall_geoms)
-  geometry = instances_lib.geometry("l_corner")
+  geometry = catalog.geometry("l_corner")
   with pytest.raises(ValueError, match="^floor_gap: the scene has no floor"):
     scene_lib.make_world(nominal, geometry, floor_gap=0.0)
   w = scene_lib.make_world(floored, geometry, floor_gap=-0.005, friction=0.3)
@@ -173,7 +174,7 @@ def test_floor_gap_changes_a_rollout_and_presses_with_the_z_stiffness():
   x, f = peg_batch.contact_trace(b, p)
   worlds = b.worlds
   k_z = float(p.k_min)
-  floor_z = instances_lib.geometry("l_corner").floor_z
+  floor_z = catalog.geometry("l_corner").floor_z
   clear, pressed = 0, 1
   assert np.all(f[clear] == 0.0)  # never touches
   np.testing.assert_allclose(x[clear, :, 2], np.asarray(worlds.z_des)[clear], atol=2e-4)

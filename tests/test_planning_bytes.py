@@ -134,7 +134,7 @@ def test_advance_with_one_lag_for_the_batch_equals_the_per_instance_lags():
   cfg = rollout.RolloutConfig(scene=scene, duration=0.4, block=100)
   m = scene_lib.put_model(scene)
   worlds = instances_lib.worlds(scene, insts)
-  p = instances_lib.stack_params([params_lib.make("self-tuning", h=40.0, m=100.0,
+  p = params_lib.stack([params_lib.make("self-tuning", h=40.0, m=100.0,
                                                   noise_std=0.1) for _ in insts])
   lean = rollout.for_batch(cfg, p)
   assert "instance_lags" in lean.stages.unused

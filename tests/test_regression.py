@@ -121,13 +121,13 @@ def test_tolerances_can_fail():
 
 
 def test_sweep_plans_every_instance_as_before():
-  from mjx_explorer.study import results, sweep
+  from mjx_explorer.study import configs, results, sweep
   before = list(csv.reader(_lines(DATA / "sweep_small_results.csv")))
   now = list(results.columns())
   assert set(before[0]) <= set(now)  # columns are only ever added
   n = len(results.INSTANCE_COLUMNS) + len(params_lib.FIELDS)
   stored = [c for c in now[:n] if c in before[0]]
-  planned = sweep.plan(sweep.load_config(SWEEP))
+  planned = sweep.plan(configs.load_sweep(SWEEP))
   cells = [dict(zip(now[:n], results.instance_cells(p))) for p in planned]
   assert [[c[k] for k in stored] for c in cells] == [
       [r[before[0].index(k)] for k in stored] for r in before[1:]]

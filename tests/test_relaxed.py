@@ -152,7 +152,7 @@ def wall_push():
                               duration=0.5, trace_every=1, block=250)
   m = scene.put_model(cfg.scene)
   worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
-  p = instances_lib.stack_params([params_lib.make("self-tuning", h=60.0, m=300.0,
+  p = params_lib.stack([params_lib.make("self-tuning", h=60.0, m=300.0,
                                                   noise_std=0.1, reading=float(r))
                                   for r in range(3)])
   run = jax.jit(lambda s: rollout.advance(cfg, m, worlds, p, s, cfg.n_steps).trace)

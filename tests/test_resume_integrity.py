@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from mjx_explorer import cli
+from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
 from mjx_explorer.world import maze as maze_lib
 
@@ -47,7 +48,7 @@ def _cli(config: Path, capsys, *extra: str) -> tuple[int, str]:
 def test_manifest_records_the_hash_of_every_maze_file_and_the_version(tmp_path):
   from mjx_explorer.study import integrity
   maze, config, out = _setup(tmp_path)
-  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  sweep.run(configs.load_sweep(config), out, max_chunks=0)
   man = json.loads((out / "sweep.json").read_text())
   files = man["inputs"]["files"]
   assert set(files) == {str(maze), "l_corner"}
@@ -59,7 +60,7 @@ def test_manifest_records_the_hash_of_every_maze_file_and_the_version(tmp_path):
 def test_resume_after_editing_a_maze_file_is_refused(tmp_path, capsys):
   """The issue's case: the same wall count (so the scene slots agree), another maze."""
   maze, config, out = _setup(tmp_path)
-  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  sweep.run(configs.load_sweep(config), out, max_chunks=0)
   before = {p.name: p.read_bytes() for p in out.iterdir()}
   maze.write_text(maze.read_text().replace("line = 0.20", "line = 0.21"))
   code, err = _cli(config, capsys, "--out", str(out))
@@ -71,7 +72,7 @@ def test_resume_after_editing_a_maze_file_is_refused(tmp_path, capsys):
 
 def test_resume_with_unchanged_inputs_is_accepted(tmp_path):
   maze, config, out = _setup(tmp_path)
-  cfg = sweep.load_config(config)
+  cfg = configs.load_sweep(config)
   sweep.run(cfg, out, max_chunks=0)
   result = sweep.run(cfg, out, max_chunks=0)  # no refusal
   assert result.ran_chunks == () and not result.complete
@@ -80,7 +81,7 @@ def test_resume_with_unchanged_inputs_is_accepted(tmp_path):
 def test_resume_with_another_package_version_is_refused(tmp_path, capsys, monkeypatch):
   from mjx_explorer.study import integrity
   maze, config, out = _setup(tmp_path)
-  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  sweep.run(configs.load_sweep(config), out, max_chunks=0)
   real = integrity.versions()
   monkeypatch.setattr(integrity, "versions", lambda: {**real, "mjx_explorer": "9.9.9"})
   code, err = _cli(config, capsys, "--out", str(out))
@@ -102,7 +103,7 @@ def test_replay_after_editing_a_maze_file_is_refused(tmp_path, capsys):
   """A replay rebuilds its row's world from the maze file: an edited file would replay
   another maze under the old row."""
   maze, config, out = _setup(tmp_path)
-  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  sweep.run(configs.load_sweep(config), out, max_chunks=0)
   (out / "results.csv").write_text("")
   maze.write_text(maze.read_text().replace("line = 0.18", "line = 0.19"))
   capsys.readouterr()
@@ -114,7 +115,7 @@ def test_replay_after_editing_a_maze_file_is_refused(tmp_path, capsys):
 
 def test_manifest_from_before_input_hashes_resumes_with_a_note(tmp_path, capsys):
   maze, config, out = _setup(tmp_path)
-  cfg = sweep.load_config(config)
+  cfg = configs.load_sweep(config)
   sweep.run(cfg, out, max_chunks=0)
   man = json.loads((out / "sweep.json").read_text())
   del man["inputs"]
@@ -156,7 +157,7 @@ def test_calibration_resume_after_editing_its_maze_is_refused(tmp_path):
 def _row_of(config_path: Path, index: int) -> str:
   """A results.csv line for planned instance ``index`` of a config (metrics left empty)."""
   from mjx_explorer.study import results as results_lib
-  planned = sweep.plan(sweep.load_config(config_path))[index]
+  planned = sweep.plan(configs.load_sweep(config_path))[index]
   cells = results_lib.instance_cells(planned)
   cells += [""] * (len(results_lib.columns()) - len(cells))
   return results_lib.csv_line(cells)
@@ -168,7 +169,7 @@ def test_replay_of_a_row_from_another_sweep_is_refused(tmp_path, capsys):
   the manifest's config plans for its index."""
   from mjx_explorer.study import replay, results as results_lib
   maze, config, out = _setup(tmp_path)
-  sweep.run(sweep.load_config(config), out, max_chunks=0)
+  sweep.run(configs.load_sweep(config), out, max_chunks=0)
   other = tmp_path / "other.toml"
   other.write_text(config.read_text().replace("seed = 1", "seed = 2"))
   header = results_lib.csv_line(results_lib.columns())
@@ -183,7 +184,7 @@ def test_replay_of_a_row_from_another_sweep_is_refused(tmp_path, capsys):
   # the folder's own row passes the check (load_replay returns without running anything)
   (out / "results.csv").write_text(header + _row_of(config, 0))
   rep = replay.load_replay(f"{out / 'results.csv'}:0")
-  assert rep.planned.instance.lateral == sweep.plan(sweep.load_config(config))[0].instance.lateral
+  assert rep.planned.instance.lateral == sweep.plan(configs.load_sweep(config))[0].instance.lateral
 
 
 @pytest.mark.parametrize("argv", [["sweep", "{config}", "--out", ""],

@@ -17,6 +17,7 @@ from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.world import robot
 from mjx_explorer.world import scene
+from mjx_explorer.world import catalog
 
 
 def _setup(robot_kind, instances, duration, trace_every=0):
@@ -32,11 +33,11 @@ def test_batched_rollout_equals_loop_of_single_rollouts():
   cfg, worlds, keys = _setup("peg", instances, duration=3.0)
   m = scene.put_model(cfg.scene)
   run = jax.jit(lambda w, p, k: rollout.rollout(cfg, m, w, p, k))
-  batched = run(worlds, instances_lib.stack_params(ps), keys)
+  batched = run(worlds, params.stack(ps), keys)
   met = rollout.metrics(cfg, batched)
   for i in range(3):
     one = jax.tree_util.tree_map(lambda a: a[i:i + 1], worlds)
-    single = run(one, instances_lib.stack_params([ps[i]]), keys[i:i + 1])
+    single = run(one, params.stack([ps[i]]), keys[i:i + 1])
     np.testing.assert_allclose(np.asarray(single.state.d.qpos[0]),
                                np.asarray(batched.state.d.qpos[i]), atol=1e-5)
     np.testing.assert_allclose(np.asarray(single.state.planner.x_des[0]),
@@ -58,7 +59,7 @@ def test_lockstep_history_slot_equals_per_instance_writes(variant):
                for i in range(3)]
   cfg, worlds, keys = _setup("peg", instances, duration=2.5)
   cfg = dataclasses.replace(cfg, planner=variant)
-  p = instances_lib.stack_params([params.make("self-tuning", h=120.0, m=300.0, noise_std=0.1,
+  p = params.stack([params.make("self-tuning", h=120.0, m=300.0, noise_std=0.1,
                                               variant=float(i % 2)) for i in range(3)])
   m = scene.put_model(cfg.scene)
   n = cfg.n_steps
@@ -85,7 +86,7 @@ def test_peg_reaches_the_exit_of_a_straight_channel_at_v_explore(tmp_path):
                   'heading = 90.0\nsegments = [{ line = 0.3 }]\n')
   instances = [instances_lib.Instance(str(path))]
   cfg, worlds, keys = _setup("peg", instances, duration=12.0)
-  g = instances_lib.geometry(str(path))
+  g = catalog.geometry(str(path))
   met, _ = runner_lib.Runner(cfg).run(worlds, params.make("self-tuning"), keys)
   assert met["outcome"][0] == metrics.SUCCESS
   assert met["ct"][0] == pytest.approx(g.length / 0.04, rel=0.1)

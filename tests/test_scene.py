@@ -12,6 +12,7 @@ from mujoco import mjx
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import maze
 from mjx_explorer.world import scene
+from mjx_explorer.world import catalog
 
 MAZES = ["maze1", "maze2", "maze3", "l_corner", "maze1_cluttered"] + [f"gen:{s}" for s in range(5)]
 
@@ -29,7 +30,7 @@ def _segment_of(pos, quat, size, wall_geom):
 
 @pytest.mark.parametrize("wall_geom", ["capsule", "box"])
 def test_wall_fields_reproduce_the_maze_walls(wall_geom):
-  g = instances_lib.geometry("maze1")
+  g = catalog.geometry("maze1")
   cfg = scene.SceneConfig(robot="peg", n_walls=40, wall_geom=wall_geom)
   f = scene.wall_fields(cfg, g)
   for i, w in enumerate(g.walls):
@@ -62,7 +63,7 @@ def test_batch_of_64_with_10_mazes_in_one_compiled_program():
   assert len(traces) == 1
   ids = scene.ids(cfg)
   for i, inst in enumerate(instances):
-    g = instances_lib.geometry(inst.maze)
+    g = catalog.geometry(inst.maze)
     for j, w in enumerate(g.walls):
       k = ids.wall_geoms[j]
       seg = _segment_of(np.asarray(xpos[i, k]), _mat2quat(np.asarray(xmat[i, k])),
@@ -85,7 +86,7 @@ def _mat2quat(mat):
 
 def test_floating_peg_contact_force_matches_stiffness_and_mujoco_c():
   """docs/FACTS.md: a 1000 N/m push into a wall settles at F = K (x_d - x); MJX agrees with C."""
-  g = instances_lib.geometry("l_corner")
+  g = catalog.geometry("l_corner")
   cfg = scene.SceneConfig(robot="peg", n_walls=8)
   world = scene.make_world(cfg, g)
   m = scene.with_world(scene.put_model(cfg), jax.tree_util.tree_map(jnp.asarray, world))
@@ -122,7 +123,7 @@ def test_floating_peg_contact_force_matches_stiffness_and_mujoco_c():
 
 
 def test_generated_mazes_fit_and_differ():
-  gs = [instances_lib.geometry(f"gen:{s}") for s in range(8)]
+  gs = [catalog.geometry(f"gen:{s}") for s in range(8)]
   assert len({round(g.length, 6) for g in gs}) == 8
   for g in gs:
     cfg = scene.SceneConfig(robot="peg", n_walls=instances_lib.wall_slots([f"gen:0"]) + 64)
@@ -136,7 +137,7 @@ def test_host_exit_test_is_the_rollouts():
   from mjx_explorer.loop import metrics
   rng = np.random.default_rng(0)
   for name in maze.shipped_names():
-    g = instances_lib.geometry(name)
+    g = catalog.geometry(name)
     side = np.array([-g.exit_dir[1], g.exit_dir[0]])
     along, across = rng.uniform(-0.05, 0.05, 200), rng.uniform(-0.2, 0.2, 200)
     keep = (np.abs(along) > 0.002) & (np.abs(np.abs(across) - 4 * g.exit_halfwidth) > 0.002)

@@ -17,6 +17,7 @@ import pytest
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.study import results as results_lib
+from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
 from test_sweep import BASE, _write
 
@@ -35,8 +36,9 @@ import mjx_explorer
 import jax
 from mjx_explorer.loop import rollout
 from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
-config = sweep.load_config(sys.argv[1])
+config = configs.load_sweep(sys.argv[1])
 scene = sweep.scene_config(config, sweep.plan(config))
 runner = runner_lib.runner_for(rollout.RolloutConfig(scene=scene, duration=config.duration,
                                                 planner=config.planner))
@@ -80,7 +82,7 @@ def runs(tmp_path_factory):
   for n, proc in procs.items():
     log, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, log
-    config = sweep.load_config(root / f"d{n}" / "sweep.toml")
+    config = configs.load_sweep(root / f"d{n}" / "sweep.toml")
     rows = results_lib.read_results(root / f"d{n}" / "out" / "results.csv", config)[0].rows()
     out[n] = rows, json.loads((root / f"d{n}" / "layout.json").read_text())
   return out

@@ -16,6 +16,7 @@ from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.study import summary as summary_lib
+from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
 
 # One xdist worker runs this module: its module-scoped fixture is built once (README).
@@ -60,7 +61,7 @@ def ref(tmp_path_factory):
   """One uninterrupted sweep (through the API, so that its SweepResult is at hand)."""
   folder = tmp_path_factory.mktemp("ref")
   path = _write(folder, BASE)
-  config = sweep.load_config(path)
+  config = configs.load_sweep(path)
   result = sweep.run(config, folder / "out", quiet=True)
   return path, config, result
 
@@ -108,11 +109,11 @@ def test_sweep_writes_results_and_summary(ref):
 def test_instances_do_not_depend_on_chunking(ref):
   _, config, _ = ref
   a = sweep.plan(config)
-  b = sweep.plan(sweep.parse_config({**config.to_dict(), "chunk": 3}, "x.toml"))
+  b = sweep.plan(configs.parse_sweep({**config.to_dict(), "chunk": 3}, "x.toml"))
   assert [(p.instance, p.params, p.cell) for p in a] == [(p.instance, p.params, p.cell) for p in b]
   assert [p.chunk for p in b][:4] == [0, 0, 0, 1]
   assert len({p.instance.seed for p in a}) == 10 and len({p.instance.lateral for p in a}) == 10
-  c = sweep.plan(sweep.parse_config({**config.to_dict(), "seed": 4}, "x.toml"))
+  c = sweep.plan(configs.parse_sweep({**config.to_dict(), "seed": 4}, "x.toml"))
   assert a[0].instance != c[0].instance
 
 
@@ -120,8 +121,8 @@ def test_generated_mazes_are_concrete_and_seeded(ref):
   _, config, _ = ref
   data = {**config.to_dict(), "world": {**config.to_dict()["world"],
                                         "mazes": ["l_corner", "gen:*"]}}
-  first = sweep.plan(sweep.parse_config(data, "x.toml"))
-  again = sweep.plan(sweep.parse_config(data, "x.toml"))
+  first = sweep.plan(configs.parse_sweep(data, "x.toml"))
+  again = sweep.plan(configs.parse_sweep(data, "x.toml"))
   gens = [p.instance.maze for p in first if p.cell % 2 == 1]
   assert len(gens) == 5 and all(m.startswith("gen:") and m[4:].isdigit() for m in gens)
   assert len(set(gens)) == 5 and gens == [p.instance.maze for p in again if p.cell % 2 == 1]
@@ -129,7 +130,7 @@ def test_generated_mazes_are_concrete_and_seeded(ref):
 
 
 def test_summary_statistics():
-  config = sweep.parse_config(
+  config = configs.parse_sweep(
       {"instances": 4, "grid": {"f_high": [7.0, 9.0]}, "world": {"mazes": ["l_corner"]}}, "s.toml")
   rows = [{"index": str(i), "cell": str(i % 2), "maze": "l_corner", "outcome": o, "ct": ct,
            "ed": "0.4", "f_avg": fa, "f_high": ("7.0", "9.0")[i % 2]}
@@ -263,9 +264,9 @@ def test_malformed_config_is_one_line_and_writes_nothing(tmp_path, capsys, old_n
 
 def test_contact_ranges_are_drawn_after_the_others(tmp_path):
   """solref ranges fill their columns and leave every other draw as it was without them."""
-  base = sweep.plan(sweep.load_config(_write(tmp_path / "a", BASE)))
+  base = sweep.plan(configs.load_sweep(_write(tmp_path / "a", BASE)))
   text = BASE + "solref_timeconst = [0.005, 0.05]\nsolref_dampratio = [0.5, 1.5]\n"
-  contact = sweep.plan(sweep.load_config(_write(tmp_path / "b", text)))
+  contact = sweep.plan(configs.load_sweep(_write(tmp_path / "b", text)))
   for a, b in zip(base, contact):
     assert a.params == b.params
     ia, ib = a.instance, b.instance
@@ -277,7 +278,7 @@ def test_contact_ranges_are_drawn_after_the_others(tmp_path):
 
 
 def test_valid_base_config_passes_validation(tmp_path):
-  config = sweep.load_config(_write(tmp_path, BASE))  # the base of the cases above is valid
+  config = configs.load_sweep(_write(tmp_path, BASE))  # the base of the cases above is valid
   assert len(sweep.plan(config)) == 10 and config.n_cells == 2
 
 

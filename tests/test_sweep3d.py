@@ -19,6 +19,7 @@ import pytest
 from mjx_explorer import user_input
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.study import results as results_lib
+from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
 from mjx_explorer.world import maze as maze_lib
 
@@ -94,11 +95,11 @@ def test_planner_dim_of_a_sweep(tmp_path):
   """3 for a sweep of 3-D mazes, 2 for a planar one (no compile)."""
   path = tmp_path / "s.toml"
   path.write_text(CONFIG.format(out=tmp_path / "out"))
-  config = sweep.load_config(path)
+  config = configs.load_sweep(path)
   planned = sweep.plan(config)
   assert sweep.planner_dim(planned, sweep.scene_config(config, planned)) == 3
   path.write_text(CONFIG.format(out=tmp_path / "out").replace(str(SHAFT), "l_corner"))
-  config = sweep.load_config(path)
+  config = configs.load_sweep(path)
   planned = sweep.plan(config)
   assert sweep.planner_dim(planned, sweep.scene_config(config, planned)) == 2
 
@@ -110,7 +111,7 @@ def test_a_tiny_3d_sweep_writes_x_final_z_and_resumes(tmp_path):
   entry's height, 0.12 m). Its parts are covered fast by the tests above."""
   path = tmp_path / "s.toml"
   path.write_text(CONFIG.format(out=tmp_path / "out"))
-  config = sweep.load_config(path)
+  config = configs.load_sweep(path)
   first = sweep.run(config, tmp_path / "out", max_chunks=1)
   assert first.ran_chunks == (0,) and not first.complete
   second = sweep.run(config, tmp_path / "out")

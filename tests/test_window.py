@@ -10,6 +10,7 @@ import pytest
 
 from mjx_explorer.study import instances
 from mjx_explorer.world import scene, window
+from mjx_explorer.world import catalog
 
 
 def _walls(geometry, pad: int = 0, wall_geom: str = "capsule") -> window.Walls:
@@ -21,7 +22,7 @@ def _walls(geometry, pad: int = 0, wall_geom: str = "capsule") -> window.Walls:
 def test_gathered_rows_are_the_scene_wall_fields_and_keep_the_maze_order(wall_geom):
   """The window's rows are the full scene's fill, bit for bit, and the nearest walls come
   in the maze's order (so the slots keep the full scene's relative contact order)."""
-  g = instances.geometry("maze1")
+  g = catalog.geometry("maze1")
   n = len(g.walls) + 3  # three parked slots
   cfg = scene.SceneConfig(robot="peg", n_walls=n, wall_geom=wall_geom)
   want = scene.wall_fields(cfg, g)
@@ -34,7 +35,7 @@ def test_gathered_rows_are_the_scene_wall_fields_and_keep_the_maze_order(wall_ge
 
 
 def test_nearest_equals_a_numpy_sort_and_vmap_equals_a_loop():
-  g = instances.geometry("maze2")
+  g = catalog.geometry("maze2")
   walls = _walls(g, pad=5)
   rng = np.random.default_rng(0)
   points = np.asarray(g.centerline)[rng.integers(0, len(g.centerline), 12)]
@@ -57,7 +58,7 @@ def test_nearest_equals_a_numpy_sort_and_vmap_equals_a_loop():
 
 
 def test_padding_is_chosen_only_after_every_real_wall_and_overflow_counts():
-  g = instances.geometry("l_corner")
+  g = catalog.geometry("l_corner")
   walls = _walls(g, pad=6)
   n = len(g.walls)
   idx, valid, over = window.nearest(walls, jnp.asarray(g.entry, jnp.float32), n + 4, 10.0)
@@ -111,7 +112,7 @@ def test_windowed_scene_gives_the_full_scene_outcomes():
            instances.Instance("maze2", lateral=-0.003, heading=2.0, seed=2),
            instances.Instance("maze3", lateral=0.002, seed=3)]
   full = instances.scene_for(insts, robot="peg")
-  assert max(len(instances.geometry(i.maze).walls) for i in insts) > 8
+  assert max(len(catalog.geometry(i.maze).walls) for i in insts) > 8
   win = dataclasses.replace(full, window=8)
   a, b = _run(full, insts, 30.0), _run(win, insts, 30.0)
   np.testing.assert_array_equal(b["window_overflow"], 0)

@@ -48,6 +48,7 @@ from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import stats
 from mjx_explorer.world import limits
 from mjx_explorer.world import fields as fields_lib
+from mjx_explorer.world import catalog
 
 PAPER: dict[str, dict[str, float]] = {
     "high": {"ct": 31.0, "ed": 1.16, "f_avg": 23.0, "dx_max": 0.04},
@@ -161,7 +162,7 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
   _check_size(c, source)
   bounds = {k: _factor(k, v, source) for k, v in c["factors"].items()}
   try:
-    instances_lib.geometry(c["maze"])
+    catalog.geometry(c["maze"])
   except ValueError as err:
     raise error(source, "maze", str(err)) from None
   configs_lib.check_family([c["maze"]], {k: [*bounds.get(k, ())] for k in fields_lib.GEOMETRY_KEYS},

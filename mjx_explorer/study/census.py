@@ -52,7 +52,7 @@ class Case:
     return params_lib.make(self.profile, noise_std=self.noise_std, variant=float(self.variant))
 
   def limit(self) -> float:
-    return instances_lib.time_limit(instances_lib.geometry(self.maze).length,
+    return instances_lib.time_limit(catalog.geometry(self.maze).length,
                                     float(params_lib.Params().v_explore))
 
   def planned(self, index: int) -> instances_lib.Planned:
@@ -79,7 +79,7 @@ def degenerate(case: Case) -> bool:
   """Whether the start already counts as past the exit (a generated U-turn whose exit lies
   beside its entry, within the 4 half-widths of the success test): such an instance
   "succeeds" at t = 0 and is left out of the comparison."""
-  geom = instances_lib.geometry(case.maze)
+  geom = catalog.geometry(case.maze)
   x0, _ = scene_lib.start_pose(geom, case.lateral, case.heading)
   return bool(maze_lib.is_past_exit(geom, x0[:2]))
 
@@ -159,7 +159,7 @@ def _segment_kinds(spec: str) -> list[str]:
 def place(spec: str, xy) -> str:
   """Where along the maze a point is: the kind of the segment it is nearest to, with
   ``corner`` for anything within 35 mm (arc length) of an L corner."""
-  geom = instances_lib.geometry(spec)
+  geom = catalog.geometry(spec)
   kinds = _segment_kinds(spec)
   s = float(maze_lib.progress(geom, np.asarray(xy, float)))
   corner_s = []
@@ -183,7 +183,7 @@ def classify(case: Case, res: dict, tr: dict) -> tuple[str, dict]:
 
   Returns (class name, details: where it happened, force and progress features).
   """
-  geom = instances_lib.geometry(case.maze)
+  geom = catalog.geometry(case.maze)
   t, x, mode = tr["t"], tr["x"], tr["mode"]
   fn = np.linalg.norm(tr["f_est"], axis=-1)
   prog = maze_lib.progress(geom, x)
@@ -241,7 +241,7 @@ def plan_census(per_shipped: int, n_gen: int, seed: int) -> list[Case]:
 def planned_row(case: Case) -> dict:
   """The fields of a census row known before running it."""
   return {"case": dataclasses.asdict(case), "family": family(case.maze),
-          "length": instances_lib.geometry(case.maze).length, "limit": case.limit()}
+          "length": catalog.geometry(case.maze).length, "limit": case.limit()}
 
 
 def brief(r: dict) -> dict:

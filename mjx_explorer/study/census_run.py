@@ -37,6 +37,7 @@ from mjx_explorer.study.census import (CLASSES, PROFILES, SHIPPED, TRACE_KEYS, C
                                        gen_specs, plan_census, sample_cases)
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 
 def wall_slots(spec: str, slots: tuple[int, ...] = ()) -> int:
@@ -117,7 +118,7 @@ def _result(case: Case, met: dict, b: int) -> dict:
   out = {k: np.asarray(v)[b].tolist() for k, v in met.items()}
   out["outcome"] = metrics_lib.OUTCOMES[int(out["outcome"])]
   out["limit"] = case.limit()
-  geom = instances_lib.geometry(case.maze)
+  geom = catalog.geometry(case.maze)
   out["progress"] = float(maze_lib.progress(geom, np.asarray(out["x_final"])))
   out["length"] = geom.length
   return out

@@ -148,8 +148,8 @@ def sweep_effects(root: Path, meta: Mapping) -> str:
   """The main-effect table (``study.effects``) of a randomised sweep's results (.csv or
   .csv.gz) under the sweep config that drew them."""
   from mjx_explorer.study import effects  # noqa: PLC0415
-  from mjx_explorer.study import sweep as sweep_lib  # noqa: PLC0415
-  config = sweep_lib.load_config(root / meta["config"])
+  from mjx_explorer.study import configs  # noqa: PLC0415
+  config = configs.load_sweep(root / meta["config"])
   rows = results_table(table_inputs.paths(root, meta)[0])
   return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
 

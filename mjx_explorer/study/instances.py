@@ -18,7 +18,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_explorer import params as params_lib
 from mjx_explorer.world import catalog
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import scene as scene_lib
@@ -87,10 +86,6 @@ class Planned:
     return dict(self.params)
 
 
-geometry = catalog.geometry
-"""Geometry of a maze spec (cached): shipped name, path, or ``gen:<seed>`` (``catalog``)."""
-
-
 def generated(seed: int, n: int) -> list[str]:
   """``n`` generated-maze specs ``gen:<s>`` with distinct seeds drawn from ``seed``."""
   if not n:
@@ -106,12 +101,12 @@ def _slots(geom) -> int:
 
 def wall_slots(specs: Iterable[str], multiple: int = 8, generator: Generator = ()) -> int:
   """Wall slots for a set of mazes: the most walls of any, rounded up to ``multiple``."""
-  most = max(_slots(geometry(s, generator)) for s in specs)
+  most = max(_slots(catalog.geometry(s, generator)) for s in specs)
   return int(multiple * math.ceil(most / multiple))
 
 
 def clutter_slots(specs: Iterable[str], generator: Generator = ()) -> int:
-  return max(len(geometry(s, generator).clutter) for s in specs)
+  return max(len(catalog.geometry(s, generator).clutter) for s in specs)
 
 
 def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Generator = (),
@@ -126,7 +121,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
   mazes = {i.maze for i in instances}
   if clutter_slots(mazes, generator):
     options.setdefault("wall_geom", "box")
-  dims = {getattr(geometry(s, generator), "dim", 2) for s in mazes}
+  dims = {getattr(catalog.geometry(s, generator), "dim", 2) for s in mazes}
   if 3 in dims:  # a 3-D maze's floor and ceiling slabs are boxes (world.scene3d)
     if len(dims) > 1:
       from mjx_explorer.user_input import UserError  # noqa: PLC0415
@@ -171,10 +166,6 @@ def world_error(config: scene_lib.SceneConfig, inst: Instance,
 
 def keys(instances: Sequence[Instance]) -> jax.Array:
   return jnp.stack([jax.random.PRNGKey(i.seed) for i in instances])
-
-
-def stack_params(params: Sequence[params_lib.Params]) -> params_lib.Params:
-  return params_lib.stack(params)
 
 
 def time_limit(length: float, v_explore: float) -> float:

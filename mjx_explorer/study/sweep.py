@@ -51,13 +51,9 @@ from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.study import scenes as scenes_lib
 from mjx_explorer.study import sharding
 from mjx_explorer.study import summary as summary_lib
-from mjx_explorer.study.configs import GEN_ANY, WORLD_KEYS, SweepConfig, load_sweep, parse_sweep
+from mjx_explorer.study.configs import GEN_ANY, WORLD_KEYS, SweepConfig
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import maze as maze_lib
-
-Config = SweepConfig
-parse_config = parse_sweep
-load_config = load_sweep
 
 
 def _defaults() -> dict[str, float]:

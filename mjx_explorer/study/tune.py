@@ -80,6 +80,7 @@ from mjx_explorer.study.tune_space import (V_REF, feasible, finite_mean, from_un
                                            to_unit)
 from mjx_explorer.world import maze as maze_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 Config = TuneConfig
 __all__ = ["Config", "MazeSet", "Objective", "parse_config", "load_config", "feasible",
@@ -113,7 +114,7 @@ def geometries(config: TuneConfig, key: str) -> list[tuple[str, maze_lib.Geometr
   out = []
   for spec in maze_specs(ms):
     try:
-      out.append((spec, instances_lib.geometry(spec, ms.generator)))
+      out.append((spec, catalog.geometry(spec, ms.generator)))
     except (maze_lib.MazeError, RuntimeError, TypeError, ValueError) as err:
       raise user_input.error(
           config.source, f"{key}.generator" if spec.startswith("gen:") else f"{key}.mazes",

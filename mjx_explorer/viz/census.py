@@ -19,10 +19,10 @@ import numpy as np
 from mjx_explorer.user_input import UserError
 from mjx_explorer.study import census_run
 from mjx_explorer.study import entry
-from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study.census import Case, brief, classify
 from mjx_explorer.viz import paper as paper_plots
 from mjx_explorer.viz import pyplot as pyplot_lib
+from mjx_explorer.world import catalog
 
 
 def cmd_examples(args) -> int:
@@ -107,7 +107,7 @@ def plot_cases(cases, results, traces, png, title=None) -> None:
   for c, r in zip(cases, results):
     name = "paper" if c.variant == 0 else "robust"
     titles.append(f"{title or c.maze} {name}: {r['outcome']}")
-  fig = paper_plots.trajectory_figure(instances_lib.geometry(cases[0].maze), tr, titles)
+  fig = paper_plots.trajectory_figure(catalog.geometry(cases[0].maze), tr, titles)
   fig.set_dpi(60)
   fig.savefig(png, dpi=60)
   pyplot_lib.pyplot().close(fig)

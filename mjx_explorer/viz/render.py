@@ -36,6 +36,7 @@ from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.planning import modes as modes_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene as scene_lib
+from mjx_explorer.world import catalog
 
 
 class RenderUnavailable(RuntimeError):
@@ -254,7 +255,7 @@ def frames(rec: Recording, width: int = 320, height: int = 240,
   site = scene_lib.ids(rec.scene).tcp_site
   k_max, k_min = float(rec.params.k_max), float(rec.params.k_min)
   tr = rec.trace
-  geometry = instances_lib.geometry(rec.maze) if rec.maze and walls else None
+  geometry = catalog.geometry(rec.maze) if rec.maze and walls else None
   out = []
   renderer = open_renderer(model, height, width)
   try:

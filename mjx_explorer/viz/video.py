@@ -26,6 +26,7 @@ import time
 from typing import Sequence
 
 from mjx_explorer.study import entry
+from mjx_explorer.world import catalog
 
 
 def choose_gl(requested: str | None) -> None:
@@ -74,7 +75,7 @@ def cmd_video(args) -> int:
 
   inst = instances_lib.Instance(args.maze, args.lateral, args.heading, seed=args.seed)
   p = params_lib.make(args.profile)
-  geometry = instances_lib.geometry(args.maze)
+  geometry = catalog.geometry(args.maze)
   ok, why = render.available()
   if not ok:
     print(f"make_video: skipped: {why}", file=sys.stderr)
