@@ -152,7 +152,7 @@ RUN_FLAGS: user_input.Schema = {
     "window": user_input.Field("int", 0, lo=0, unit="wall slots"),
     "window_every": user_input.Field("int", 20, lo=1, unit="control steps")}
 """The numeric flags of ``run`` (``user_input.check_flags``; world-field flags:
-``fields.check``)."""
+``fields.check_value``)."""
 
 
 def check_run_flags(args: argparse.Namespace, n_profiles: int) -> None:

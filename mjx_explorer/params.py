@@ -139,7 +139,7 @@ def make(profile: str | None = None, **overrides: float) -> Params:
       raise ParamsError(f"{name}: unknown parameter (known: {', '.join(FIELDS)})")
     values[name] = value
   params = Params(**{k: float(v) for k, v in values.items()})
-  validate(params)
+  check_params(params)
   return as_arrays(params)
 
 
@@ -233,7 +233,7 @@ MAX_HISTORY = 4000
 """Length of the position ring buffer, control steps: bounds h and m (4 s at 1 kHz)."""
 
 
-def validate(params: Params) -> None:
+def check_params(params: Params) -> None:
   """Checks ``RULES`` and ``ORDER`` on concrete (possibly batched) values.
 
   Order: all finite, then the open lower limits (> 0), the choices, the closed lower limits

@@ -1,5 +1,5 @@
 """The flags of ``mjx-explorer run`` (``add``), kept apart from ``cli`` so the command module
-stays one screen of dispatch; their checks are ``cli.RUN_FLAGS`` and ``fields.check`` (one
+stays one screen of dispatch; their checks are ``cli.RUN_FLAGS`` and ``fields.check_value`` (one
 flag per world field of ``fields.TABLE``)."""
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """User input: the one-line ``UserError``, TOML files, and the declarative config schema.
 
 A config table is checked against a schema, a mapping of key -> ``Field`` (kind, default,
-limits), by ``check``; the Params sections of a config (``[params]``, ``[grid]``,
+limits), by ``check_schema``; the Params sections of a config (``[params]``, ``[grid]``,
 ``[random]``, ``[tune]``) are checked against ``params.RULES`` and ``params.ORDER`` by the
 ``param_*`` helpers. Every failure is one line ``<source>: <field>: <problem>``.
 """
@@ -110,7 +110,7 @@ def check_flags(args: Any, schema: Schema) -> None:
       value(v, f, "", "--" + key.replace("_", "-"))
 
 
-def check(data: Any, schema: Schema, source: str, prefix: str = "") -> dict[str, Any]:
+def check_schema(data: Any, schema: Schema, source: str, prefix: str = "") -> dict[str, Any]:
   """Every key of ``schema`` from ``data``: checked, or its default; unknown keys refused.
 
   Raises:
@@ -127,7 +127,7 @@ def check(data: Any, schema: Schema, source: str, prefix: str = "") -> dict[str,
     if key not in data:
       if f.default is REQUIRED:
         raise error(source, field, "missing")
-      out[key] = check({}, f.keys, source, field + ".") if f.keys is not None else f.default
+      out[key] = check_schema({}, f.keys, source, field + ".") if f.keys is not None else f.default
     else:
       out[key] = value(data[key], f, source, field)
   return out
@@ -165,7 +165,7 @@ def value(v: Any, f: Field, source: str, field: str) -> Any:
     return r
   if f.kind == "table":
     if f.keys is not None:
-      return check(v, f.keys, source, field + ".")
+      return check_schema(v, f.keys, source, field + ".")
     if not isinstance(v, dict):
       raise error(source, field, "must be a table")
     return v

@@ -122,9 +122,9 @@ def test_range_checks_are_one_line_naming_the_field(name):
   f = fields.BY_NAME[name]
   for v in (*_outside(f), float("nan")):
     with pytest.raises(ValueError, match=f"^{name}: must be ") as err:
-      fields.check(name, v)
+      fields.check_value(name, v)
     assert "\n" not in str(err.value)
-  fields.check(name, _inside(f))
+  fields.check_value(name, _inside(f))
   with pytest.raises(UserError, match=f"^s.toml: world.{name}: must be ") as err:
     configs.parse_sweep(_toml(SWEEP.replace("friction = [0.3, 0.6]", "") +
                               f"{name} = [{_inside(f)!r}, {_outside(f)[1]!r}]\n"), "s.toml")

@@ -155,7 +155,7 @@ def _factor(name: str, v: Any, source: str) -> tuple[float, float]:
 
 def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
   """A ``CalibrateConfig`` from a parsed TOML table; raises ``user_input.UserError`` (one line)."""
-  c = user_input.check(data, SCHEMA, source)
+  c = user_input.check_schema(data, SCHEMA, source)
   name = Path(source).stem if c["name"] is None else c["name"]
   if not c["factors"]:
     raise error(source, "factors", "no factors: give name = [lo, hi] for at least one")

@@ -1,7 +1,7 @@
 """The sweep and tuning configs: their schemas (``user_input.Field`` tables) and typed forms.
 
 ``SWEEP`` and ``TUNE`` declare every key a TOML file may hold, with its kind, default and
-limits; ``user_input.check`` applies them, the ``user_input.param_*`` helpers check the Params
+limits; ``user_input.check_schema`` applies them, the ``user_input.param_*`` helpers check the Params
 sections against ``params.RULES``, and the cross-field rules follow here. Every failure is
 one line ``<source>: <field>: <problem>`` (``user_input.UserError``).
 """
@@ -253,7 +253,7 @@ class SweepConfig:
 
 def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   """A ``SweepConfig`` from a parsed TOML (or manifest) table; raises ``user_input.UserError``."""
-  c = user_input.check(data, SWEEP, source)
+  c = user_input.check_schema(data, SWEEP, source)
   user_input.check_memory(c["instances"], user_input.PLANNED_BYTES, source, "instances",
                           "instances")
   if c["chunk"] is not None and c["chunk"] > c["instances"]:  # padding lanes, no more work
@@ -462,7 +462,7 @@ def _base(fixed: Mapping[str, Any], source: str) -> dict[str, float]:
 
 def parse_tune(data: Mapping, source: str = "<config>") -> TuneConfig:
   """A ``TuneConfig`` from a parsed TOML table; raises ``user_input.UserError``."""
-  c = user_input.check(data, TUNE, source)
+  c = user_input.check_schema(data, TUNE, source)
   name = Path(source).stem if c["name"] is None else c["name"]
   base = _base(c["params"], source)
   user_input.check_read({"params": user_input.param_values(c["params"], source),

@@ -40,7 +40,7 @@ KEYS = ("outcome", "ct", "f_avg", "f_peak", "e_injected", "nonpassive_share", "l
 def flipped(rep: replay_lib.Replay, overrides: dict[str, float]) -> instances_lib.Planned:
   """The replayed row's planned instance with ``overrides`` of its ``Params`` (validated)."""
   values = tuple((k, overrides.get(k, v)) for k, v in rep.planned.params)
-  params_lib.validate(params_lib.Params(**dict(values)))
+  params_lib.check_params(params_lib.Params(**dict(values)))
   return dataclasses.replace(rep.planned, params=values)
 
 

@@ -79,17 +79,16 @@ def plan_one(config: SweepConfig, i: int) -> instances_lib.Planned:
   heading = float(rng.uniform(*config.heading))
   world = {f.name: f.draw(rng, getattr(config, f.name)) for f in fields_lib.FIRST}
   drawn = {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in config.random}
-  world.update({f.name: f.draw(rng, getattr(config, f.name)) for f in fields_lib.LATER})
+  world |= {f.name: f.draw(rng, getattr(config, f.name)) for f in fields_lib.LATER}
   cell = i % config.n_cells
   combo, spec = config.cell(cell)
-  world.update({k: float(v) for k, v in combo.items() if k in WORLD_KEYS})
+  world |= {k: float(v) for k, v in combo.items() if k in WORLD_KEYS}
   fixed = dict(config.params)
   profile = combo.get("profile", fixed.get("profile"))
-  values = _defaults()
-  values.update(params_lib.PROFILES.get(profile, {}))
-  values.update({k: v for k, v in fixed.items() if k != "profile"})
-  values.update({k: v for k, v in combo.items() if k != "profile" and k not in WORLD_KEYS})
-  values.update(drawn)
+  values = (_defaults() | params_lib.PROFILES.get(profile, {})
+            | {k: v for k, v in fixed.items() if k != "profile"}
+            | {k: v for k, v in combo.items() if k != "profile" and k not in WORLD_KEYS}
+            | drawn)
   values = {k: float(np.float32(values[k])) for k in params_lib.FIELDS}
   maze = f"gen:{maze_seed}" if spec == GEN_ANY else spec
   inst = instances_lib.Instance(maze, lateral, heading, noise_seed, **world)
@@ -105,11 +104,11 @@ def plan(config: SweepConfig) -> list[instances_lib.Planned]:
   """
   planned = [plan_one(config, i) for i in range(config.instances)]
   try:
-    params_lib.validate(params_lib.stack([p.values for p in planned], np.float64))
+    params_lib.check_params(params_lib.stack([p.values for p in planned], np.float64))
   except params_lib.ParamsError:
     for p in planned:
       try:
-        params_lib.validate(params_lib.Params(**p.values))
+        params_lib.check_params(params_lib.Params(**p.values))
       except params_lib.ParamsError as err:
         raise user_input.error(config.source, _blame(config, str(err)),
                                f"instance {p.index} (cell {p.cell}): {err}") from None

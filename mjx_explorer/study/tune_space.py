@@ -63,14 +63,14 @@ def project(config: TuneConfig, u: np.ndarray) -> np.ndarray:
 
 
 def feasible(config: TuneConfig, values: Mapping[str, float], tol: float = 1e-6) -> bool:
-  """Whether ``values`` lie in the bounds and meet ``params.ORDER`` (and ``params.validate``)."""
+  """Whether ``values`` lie in the bounds and meet ``params.ORDER`` (and ``params.check_params``)."""
   for k, a, b in zip(config.names, config.lo, config.hi):
     if not a - tol * max(1.0, abs(a)) <= values[k] <= b + tol * max(1.0, abs(b)):
       return False
   if any(values[a] + gap > values[c] + tol for a, c, gap in params_lib.ORDER):
     return False
   try:
-    params_lib.validate(params_lib.Params(**values))
+    params_lib.check_params(params_lib.Params(**values))
   except params_lib.ParamsError:
     return False
   return True

@@ -7,7 +7,7 @@ collide (the peg, the walls, the screws) carries the same values, taken from the
 ``solimp_dmin``, ``solimp_width``; ``None`` means the nominal value below), and the value in
 force for every pair is exactly that value. The fields themselves, their ranges and the
 values in force are declared once in ``fields.TABLE`` (``fields.contact_values``,
-``fields.check``); this module holds MuJoCo's side: the nominal numbers and rules.
+``fields.check_value``); this module holds MuJoCo's side: the nominal numbers and rules.
 docs/REPRODUCTION.md lists every contact parameter with its value in force; ``in_force``
 reads them back from MuJoCo's own contact list.
 """
@@ -31,7 +31,7 @@ SOLREF_TIMECONST, SOLREF_DAMPRATIO = 0.02, 1.0
 """Nominal contact solref (MuJoCo's default): time constant, s, and damping ratio.
 
 Per-instance world fields. MuJoCo raises a time constant below 2 timesteps to 2 timesteps
-(``refsafe``), so smaller values are refused (``fields.check``), never silently changed."""
+(``refsafe``), so smaller values are refused (``fields.check_value``), never silently changed."""
 
 SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 """Nominal contact solimp (MuJoCo's default): dmin, dmax, width (m), midpoint, power.

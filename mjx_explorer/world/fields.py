@@ -215,7 +215,7 @@ FIRST: tuple[WorldField, ...] = tuple(f for f in TABLE if f.first)
 LATER: tuple[WorldField, ...] = tuple(f for f in TABLE if not f.first)
 
 
-def check(name: str, value: Any, timestep: float = 0.001) -> None:
+def check_value(name: str, value: Any, timestep: float = 0.001) -> None:
   """Raises ValueError ``"<name>: <problem>"`` if ``value`` is outside the field's range."""
   problem = BY_NAME[name].problem(value, timestep)
   if problem:
@@ -223,10 +223,10 @@ def check(name: str, value: Any, timestep: float = 0.001) -> None:
 
 
 def check_all(values: Mapping[str, Any], timestep: float = 0.001) -> None:
-  """``check`` of every given value that is not None, in table order."""
+  """``check_value`` of every given value that is not None, in table order."""
   for f in TABLE:
     if values.get(f.name) is not None:
-      check(f.name, values[f.name], timestep)
+      check_value(f.name, values[f.name], timestep)
 
 
 def nominal(name: str) -> float | None:

@@ -372,7 +372,7 @@ def contact_fields(config: SceneConfig, **contact_values: float | None) -> dict[
   solmix-weighted solref) leave them unchanged for every pair. ``None``: the nominal value.
 
   Raises:
-    ValueError: a value outside the field's physical range (``fields.check``).
+    ValueError: a value outside the field's physical range (``fields.check_value``).
   """
   fields_lib.check_all(contact_values, timestep=config.timestep)
   v = fields_lib.contact_values(**contact_values)
@@ -470,7 +470,7 @@ def make_world(config: SceneConfig, geometry: maze_lib.Geometry, lateral: float 
   mc = model(config)
   idx = ids(config)
   if floor_gap is not None:
-    fields_lib.check("floor_gap", floor_gap, config.timestep)
+    fields_lib.check_value("floor_gap", floor_gap, config.timestep)
     if not config.floor:
       raise ValueError("floor_gap: the scene has no floor (SceneConfig(floor=True))")
   x0, heading = start_pose(geometry, lateral, heading_deg, floor_gap)
