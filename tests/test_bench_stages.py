@@ -4,16 +4,13 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 import json
 from pathlib import Path
 
+from mjx_explorer.study import bench_stages
 from mjx_explorer.study import doc_tables
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("bench_stages", ROOT / "scripts" / "bench_stages.py")
-bench_stages = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bench_stages)
 
 DOC = ROOT / "docs" / "BENCHMARKS.md"
 DATA = ROOT / "docs" / "bench" / "cpu_panda_stages.json"

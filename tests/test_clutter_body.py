@@ -5,7 +5,6 @@ model of before, the screw-wall contact on, the dense maze file what its script 
 a heavier or rougher screw pushing back harder on the floating peg (one compiled program)."""
 
 import dataclasses
-import importlib.util
 
 import mujoco
 import numpy as np
@@ -159,9 +158,7 @@ def test_a_scene_with_clutter_gets_box_walls():
 
 
 def test_the_dense_maze_file_is_what_its_script_writes():
-  spec = importlib.util.spec_from_file_location("dense_clutter", ROOT / "scripts/dense_clutter.py")
-  mod = importlib.util.module_from_spec(spec)
-  spec.loader.exec_module(mod)
+  from mjx_explorer.study import dense_clutter as mod
   assert (ROOT / "mazes/maze1_cluttered_dense.toml").read_text() == mod.text()
   m = maze_lib.load_shipped("maze1_cluttered_dense")
   assert len(m.clutter) == 20 and all(c.friction == 0.4 for c in m.clutter)

@@ -11,8 +11,6 @@ the lockstep program below a bound, the per-instance one above it (so the bound 
 from __future__ import annotations
 
 import dataclasses
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -23,11 +21,10 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.loop import rollout
 from mjx_explorer.loop import stages as stages_lib
 from mjx_explorer.planning import select
+from mjx_explorer.study import bench_measure
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene as scene_lib
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import bench_measure  # noqa: E402
 
 B = 8
 DT = 0.001

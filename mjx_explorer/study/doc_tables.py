@@ -294,18 +294,12 @@ def maze_profile_cells(root: Path, meta: Mapping) -> str:
 
 # ------------------------------------------------------------------ BENCHMARKS.md sections
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
-"""The benchmark scripts, whose report code writes BENCHMARKS.md's ``bench:`` sections."""
-
-
 def _script(name: str):
-  """A module of scripts/ (bench_report, bench_backend_c), imported as those scripts import
-  each other (scripts/ on sys.path)."""
+  """A benchmark driver of the study layer (bench_report, bench_backend_c, bench_stages: the
+  code behind scripts/<name>.py), whose report code writes BENCHMARKS.md's ``bench:``
+  sections; imported when a section is rendered (bench_stages imports this module)."""
   import importlib  # noqa: PLC0415
-  import sys  # noqa: PLC0415
-  if str(SCRIPTS) not in sys.path:
-    sys.path.insert(0, str(SCRIPTS))
-  return importlib.import_module(name)
+  return importlib.import_module(f"mjx_explorer.study.{name}")
 
 
 def bench_section(root: Path, meta: Mapping) -> str:

@@ -190,7 +190,7 @@ def environment() -> dict:
 def _git_commit() -> str:
   """HEAD of the checkout (read-only git), with the number of locally modified files."""
   import subprocess
-  root = Path(__file__).resolve().parents[1]
+  root = Path(__file__).resolve().parents[2]
   try:
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
                           capture_output=True, check=True).stdout.strip()

@@ -11,7 +11,7 @@ from typing import Callable, Sequence
 
 import jax
 
-import bench_report
+from mjx_explorer.study import bench_report
 
 
 def on_gpu() -> bool:
