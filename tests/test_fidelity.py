@@ -65,3 +65,23 @@ def test_generated_sections_equal_their_data():
   import re
   assert sorted(re.findall(r"^<!-- fidelity:([\w.-]+) -->$", text, re.M)) == \
       sorted(m["name"] for m in metas), "a fidelity: section without its meta (or one missing)"
+
+
+def test_force_gap_table_counts_the_targets_on_a_hand_made_history():
+  """``force_gap_table``: a candidate at the paper's forces that completes nothing counts for
+  "within 35 %" but not for the largest completing F_avg; one that completes with low forces
+  counts for P_all only; the baseline is left out."""
+  from mjx_explorer.study import fidelity as fid
+  def row(cand, k, f, dx):
+    r = {"round": "0", "candidate": str(cand)}
+    for p, fp, dp in zip(fid.PROFILES, f, dx):
+      r.update({f"{p}_k": str(k), f"{p}_n": "4", f"{p}_f_avg": str(fp), f"{p}_dx_max": str(dp)})
+    return r
+  hist = [row(-1, 4, (23, 18, 11), (0.04, 0.1, 0.04)),      # the baseline: never counted
+          row(0, 0, (24, 17, 12), (0.04, 0.10, 0.04)),      # the paper's forces, no completion
+          row(1, 4, (6, 4, 3), (0.02, 0.03, 0.02))]         # completes, forces far below
+  line = fid.force_gap_table([("h", hist)]).splitlines()[2]
+  cells = [c.strip() for c in line.strip("|").split("|")]
+  assert cells[1:3] == ["2", "1"]                           # 2 candidates, 1 with P_all >= 0.5
+  assert cells[3] == "6 (26%) / 4 (22%) / 3 (27%)"          # completing rows only
+  assert cells[4:] == ["1", "2", "2", "0"]                  # within 35 %, order, dx, all four

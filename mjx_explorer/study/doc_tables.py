@@ -469,6 +469,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "sweep-effects": _fidelity("sweep_effects"),
     "fidelity-validation": _fidelity("validation_table"),
     "fidelity-clutter": _fidelity("clutter_table"),
+    "fidelity-force-gap": _fidelity("force_gap_kind"),
     "mazes3d-runs": _mazes3d("runs_table"),
     "mazes3d-sweep": _mazes3d("sweep_table"),
     "mazes3d-aborts": _mazes3d("aborts_table"),

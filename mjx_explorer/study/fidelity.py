@@ -175,3 +175,38 @@ def clutter_table(root: Path, meta: Mapping) -> str:
   for label, t in tables:
     lines += clutter.rows_of(label, t, contact)
   return "\n".join(lines)
+
+
+def force_gap_table(histories: Sequence[tuple[str, Sequence[Mapping[str, str]]]]) -> str:
+  """How far each calibration's candidates stay from the paper's forces (issue 24's "how far
+  the best scene stays"): per history, the candidates (baseline left out), those with
+  P_all >= ``P_ALL_MIN``; per profile, the largest F_avg (the history's mean over the
+  profile's starts) of a candidate whose profile completes from at least half its starts,
+  with its share of the paper's; how many candidates have every F_avg within ``F_AVG_RTOL``,
+  the paper's F_avg ordering, low's dx_max the largest, and all four targets."""
+  head = ["calibration", "candidates", f"P_all >= {P_ALL_MIN}",
+          "largest F_avg, profile completing >= half (N; share of the paper's) h / l / s",
+          f"all F_avg within {F_AVG_RTOL:.0%}", "F_avg order h > l > s", "dx_max low largest",
+          "all four targets"]
+  out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+  for label, history in histories:
+    cand = [r for r in history if r["candidate"] != "-1"]
+    t = [targets(r) for r in cand]
+    best = []
+    for p in PROFILES:
+      ok = [_num(r[f"{p}_f_avg"]) for r in cand
+            if _num(r[f"{p}_k"]) >= 0.5 * _num(r[f"{p}_n"]) > 0]
+      f = max(ok) if ok else math.nan
+      best.append(f"{_fmt(f, 2)} ({f / PAPER[p]['f_avg']:.0%})" if ok else "-")
+    count = lambda key: str(sum(bool(x[key]) for x in t))
+    out.append("| " + " | ".join([
+        label, str(len(cand)), str(sum(x["p_all"] >= P_ALL_MIN for x in t)), " / ".join(best),
+        count("f_avg_within"), count("order_f_avg"), count("order_dx_max"),
+        str(sum(x["met"] == 4 for x in t))]) + " |")
+  return "\n".join(out)
+
+
+def force_gap_kind(root: Path, meta: Mapping) -> str:
+  """``force_gap_table`` of the calibration histories ``label=path`` of ``meta["data"]``."""
+  return force_gap_table([(label, table_inputs.read_csv(path))
+                          for label, path in table_inputs.labelled(root, meta)])
