@@ -149,7 +149,7 @@ def control_step(cfg: RolloutConfig, m: mjx.Model, world: scene_lib.World,
   inp = stages_lib.Inputs(cfg=cfg, spec=robot_lib.get(cfg.scene.robot),
                           ids=scene_lib.ids(cfg.scene), m=scene_lib.with_world(m, world),
                           world=world, params=params, slot=slot, lockstep=lockstep)
-  s = stages_lib.run(cfg.stages, stages_lib.begin(state), inp)
+  s = stages_lib.run_sequence(cfg.stages, stages_lib.begin(state), inp)
   n = dim(world)
   row = TraceRow(t=s.d.time, x=s.tcp.x, x_des=s.planner.x_des, f_est=s.f_seen[:n],
                  f_true=s.f_true[:n], mode=s.planner.mode, u1=s.basis[:, 0])

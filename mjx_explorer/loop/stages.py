@@ -376,7 +376,7 @@ DEFAULT = Stages()
 """The explorer as the paper describes it (every term computed)."""
 
 
-def run(stages: Stages, s: Step, inp: Inputs) -> Step:
+def run_sequence(stages: Stages, s: Step, inp: Inputs) -> Step:
   """The stages in order, each under its ``jax.named_scope``."""
   for st in stages.sequence:
     with jax.named_scope(st.name):
