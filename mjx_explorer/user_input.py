@@ -16,6 +16,7 @@ from typing import Any, Collection, Mapping, Sequence
 from mjx_explorer import params as params_lib
 from mjx_explorer.planning import select
 from mjx_explorer.world import catalog
+from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import maze as maze_lib
 
 
@@ -325,6 +326,37 @@ def feasible_box(base: Mapping[str, float], names: Sequence[str], lo: Sequence[f
     if not a <= base[k] <= b:
       raise error(source, f"{section}.{k}", f"initial value {base[k]:g} (from [params] or the "
                   f"paper) outside the bounds [{a:g}, {b:g}]")
+
+
+# ------------------------------------------------------------------ world fields in a config
+
+
+def check_world_value(key: str, v: float, source: str, field: str) -> None:
+  """One value of a world field within its physical range (``fields.WorldField.problem``)."""
+  problem = fields_lib.BY_NAME[key].problem(v)
+  if problem:
+    raise error(source, field, problem)
+
+
+def world_grid_values(table: Mapping, world: Mapping, source: str
+                      ) -> tuple[tuple[str, tuple], ...]:
+  """The ``[grid]`` entries that are world fields (``fields.KEYS``), checked."""
+  out = []
+  for k, v in table.items():
+    if k not in fields_lib.KEYS:
+      continue
+    field = f"grid.{k}"
+    if world.get(k) is not None:
+      raise error(source, field, f"also set in [world] ({k} = [lo, hi])")
+    if not isinstance(v, list) or not v or not all(is_num(x) for x in v):
+      raise error(source, field, f"must be a non-empty list of numbers, got {v!r}")
+    vals = tuple(float(x) for x in v)
+    if len(set(vals)) != len(vals):
+      raise error(source, field, f"repeated value in {v!r}")
+    for x in vals:
+      check_world_value(k, x, source, field)
+    out.append((k, vals))
+  return tuple(out)
 
 
 # ------------------------------------------------------------------ fields that are read

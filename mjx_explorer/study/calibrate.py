@@ -41,6 +41,7 @@ from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.user_input import REQUIRED, Field, error
 from mjx_explorer.study import configs as configs_lib
+from mjx_explorer.study import input_limits
 from mjx_explorer.study import design as design_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
@@ -145,7 +146,7 @@ def _factor(name: str, v: Any, source: str) -> tuple[float, float]:
     raise error(source, field, f"empty range: lo {lo:g} >= hi {hi:g}")
   if world:
     for x in (lo, hi):
-      configs_lib.check_world_value(name, x, source, field)
+      user_input.check_world_value(name, x, source, field)
   else:
     problem = params_lib.check_bounds(name, lo, hi)
     if problem:
@@ -165,8 +166,9 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
     catalog.geometry(c["maze"])
   except ValueError as err:
     raise error(source, "maze", str(err)) from None
-  configs_lib.check_family([c["maze"]], {k: [*bounds.get(k, ())] for k in fields_lib.GEOMETRY_KEYS},
-                           source, {k: f"factors.{k}" for k in fields_lib.GEOMETRY_KEYS})
+  input_limits.check_mazes([c["maze"]], source,
+                           family={k: [*bounds.get(k, ())] for k in fields_lib.GEOMETRY_KEYS},
+                           family_fields={k: f"factors.{k}" for k in fields_lib.GEOMETRY_KEYS})
   scene = None
   if c["scene"] is not None:
     try:

@@ -21,7 +21,6 @@ from mjx_explorer.user_input import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.planning import select
 from mjx_explorer.study import input_limits
-from mjx_explorer.world import catalog
 from mjx_explorer.world import limits
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import fields as fields_lib
@@ -262,12 +261,16 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
                 "it out")
   name = Path(source).stem if c["name"] is None else c["name"]
   fixed = user_input.param_values(c["params"], source)
-  world_grid = world_grid_values(c["grid"], c["world"], source)
+  world_grid = user_input.world_grid_values(c["grid"], c["world"], source)
   grid = user_input.param_grid({k: v for k, v in c["grid"].items() if k not in WORLD_KEYS},
                                source, fixed)
   order = list(c["grid"])
   grid = tuple(sorted(grid + world_grid, key=lambda kv: order.index(kv[0])))
   rand = user_input.param_ranges(c["random"], source, set(fixed) | set(dict(grid)))
+  world = c["world"]
+  for k in WORLD_KEYS:
+    for v in world[k] or ():
+      user_input.check_world_value(k, v, source, f"world.{k}")
   # the fields-that-are-read rule (user_input.IGNORED): a value the planner or robot does not
   # read (a reading under "robust", a variant outside "switch", ...) is refused
   user_input.check_read({"params": fixed, "grid": dict(grid), "random": dict(rand)}, source,
@@ -276,70 +279,20 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   if c["backend"] == "c" and c["window"]:
     raise error(source, "backend", "'c' holds every wall in its C models; the wall window "
                 "(window > 0) is MJX's: set window = 0 or backend = \"mjx\"")
-  world = c["world"]
-  input_limits.check_starts(world["mazes"], world["lateral"], source, "world.lateral",
-               widths=list(world["channel_width"] or ()) + list(
-                   dict(world_grid).get("channel_width", ())))
-  for k in WORLD_KEYS:
-    for v in world[k] or ():
-      check_world_value(k, v, source, f"world.{k}")
-  check_family(world["mazes"], {k: list(world[k] or ()) + list(dict(world_grid).get(k, ()))
-                                for k in fields_lib.GEOMETRY_KEYS}, source,
-               {k: ("grid." if k in dict(world_grid) else "world.") + k
-                for k in fields_lib.GEOMETRY_KEYS})
+  # last, the mazes themselves (their geometry built): starts and the family's sizes
+  input_limits.check_mazes(
+      world["mazes"], source, world["lateral"], "world.lateral",
+      widths=list(world["channel_width"] or ()) + list(dict(world_grid).get("channel_width", ())),
+      family={k: list(world[k] or ()) + list(dict(world_grid).get(k, ()))
+              for k in fields_lib.GEOMETRY_KEYS},
+      family_fields={k: ("grid." if k in dict(world_grid) else "world.") + k
+                     for k in fields_lib.GEOMETRY_KEYS})
   return SweepConfig(
       name, c["seed"], c["instances"], c["chunk"] or c["instances"], c["robot"],
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], source, c["planner"],
       window=c["window"], window_every=c["window_every"], backend=c["backend"], peg=c["peg"],
       **{k: world[k] for k in WORLD_KEYS})
-
-
-def check_world_value(key: str, v: float, source: str, field: str) -> None:
-  """One value of a world field within its physical range (``fields.WorldField.problem``)."""
-  problem = fields_lib.BY_NAME[key].problem(v)
-  if problem:
-    raise error(source, field, problem)
-
-
-def check_family(mazes, values: Mapping[str, list], source: str,
-                 fields: Mapping[str, str]) -> None:
-  """Every shipped or file maze is a valid maze at every listed width and arc scale."""
-  widths, scales = values["channel_width"] or [None], values["arc_scale"] or [None]
-  if widths == [None] and scales == [None]:
-    return
-  for spec in mazes:
-    if spec.startswith("gen:"):
-      continue
-    for w in widths:
-      for sc in scales:
-        try:
-          catalog.geometry(spec, (), w, sc)
-        except ValueError as err:
-          key = "channel_width" if sc is None else "arc_scale"
-          raise error(source, fields[key], f"{spec} at channel_width {w}, arc_scale {sc}: "
-                      f"{str(err).split(': ', 2)[-1]}") from None
-
-
-def world_grid_values(table: Mapping, world: Mapping, source: str
-                      ) -> tuple[tuple[str, tuple], ...]:
-  """The ``[grid]`` entries that are world fields (``WORLD_KEYS``), checked."""
-  out = []
-  for k, v in table.items():
-    if k not in WORLD_KEYS:
-      continue
-    field = f"grid.{k}"
-    if world.get(k) is not None:
-      raise error(source, field, f"also set in [world] ({k} = [lo, hi])")
-    if not isinstance(v, list) or not v or not all(user_input.is_num(x) for x in v):
-      raise error(source, field, f"must be a non-empty list of numbers, got {v!r}")
-    vals = tuple(float(x) for x in v)
-    if len(set(vals)) != len(vals):
-      raise error(source, field, f"repeated value in {v!r}")
-    for x in vals:
-      check_world_value(k, x, source, field)
-    out.append((k, vals))
-  return tuple(out)
 
 
 def load_sweep(path: str | Path) -> SweepConfig:
@@ -443,7 +396,7 @@ def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
   options = input_limits.check_generator(t["generator"], source, f"{key}.generator")
   gen = tuple(sorted(options.items()))
   specs = list(t["mazes"]) + (["gen:0"] if t["n_generated"] else [])
-  input_limits.check_starts(specs, t["lateral"], source, f"{key}.lateral", options)
+  input_limits.check_mazes(specs, source, t["lateral"], f"{key}.lateral", options)
   seed = default_seed if t["seed"] is None else t["seed"]
   return MazeSet(t["mazes"], t["n_generated"], seed, gen, t["starts"], t["lateral"],
                  t["heading"])
@@ -522,7 +475,7 @@ def _tune_world(table: Mapping, source: str) -> tuple[tuple[str, float], ...]:
       raise error(source, f"world.{k}", f"unknown world field (expected {', '.join(WORLD_KEYS)})")
     if not user_input.is_num(v):
       raise error(source, f"world.{k}", f"must be a number, got {v!r}")
-    check_world_value(k, float(v), source, f"world.{k}")
+    user_input.check_world_value(k, float(v), source, f"world.{k}")
   return tuple(sorted((k, float(v)) for k, v in table.items()))
 
 

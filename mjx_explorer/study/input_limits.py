@@ -24,17 +24,38 @@ def _generator_width(generator: Mapping) -> float:
   return float(generator.get("channel_width", default))
 
 
-def check_starts(specs, lateral: Range, source: str, field: str, generator: Mapping = {},
-                 widths=()) -> None:
-  """Every start offset in ``lateral`` (m) keeps the peg in each maze's channel
-  (``limits.start_problem``); generated mazes have the generator's channel width, and
-  ``widths`` (a maze family's channel widths, m) replace every maze's own."""
+def check_mazes(specs, source: str, lateral: Range | None = None, field: str = "",
+                generator: Mapping = {}, widths=(), family: Mapping[str, list] | None = None,
+                family_fields: Mapping[str, str] | None = None) -> None:
+  """Every maze of ``specs`` within the physical limits, one maze at a time.
+
+  Starts (``lateral`` given): every start offset in ``lateral`` (m) keeps the peg in the
+  maze's channel (``limits.start_problem``); generated mazes have the generator's channel
+  width, and ``widths`` (a maze family's channel widths, m) replace every maze's own.
+  Family (``family`` given: ``{"channel_width": [...], "arc_scale": [...]}``): every shipped
+  or file maze is a valid maze at every listed width and arc scale; ``family_fields`` names
+  the config field of each key.
+  """
+  family = family or {}
+  widths_f = family.get("channel_width") or [None]
+  scales = family.get("arc_scale") or [None]
   for spec in specs:
-    width = (min(widths) if widths else _generator_width(generator) if spec.startswith("gen:")
-             else catalog.geometry(spec).channel_width)
-    problem = limits.start_problem(width, lateral)
-    if problem:
-      raise error(source, field, f"{spec}: {problem}")
+    if lateral is not None:
+      width = (min(widths) if widths else _generator_width(generator)
+               if spec.startswith("gen:") else catalog.geometry(spec).channel_width)
+      problem = limits.start_problem(width, lateral)
+      if problem:
+        raise error(source, field, f"{spec}: {problem}")
+    if spec.startswith("gen:") or (widths_f == [None] and scales == [None]):
+      continue
+    for w in widths_f:
+      for sc in scales:
+        try:
+          catalog.geometry(spec, (), w, sc)
+        except ValueError as err:
+          key = "channel_width" if sc is None else "arc_scale"
+          raise error(source, family_fields[key], f"{spec} at channel_width {w}, arc_scale "
+                      f"{sc}: {str(err).split(': ', 2)[-1]}") from None
 
 
 def check_generator(table: Mapping, source: str, field: str) -> dict[str, Any]:

@@ -67,7 +67,7 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
                   f"{', '.join(keys)})")
     if not user_input.is_num(v):
       raise error(source, f"world.{k}", f"must be a number, got {v!r}")
-    configs_lib.check_world_value(keys[k], float(v), source, f"world.{k}")
+    user_input.check_world_value(keys[k], float(v), source, f"world.{k}")
     world[keys[k]] = v
   params = dict(data.get("params", {}))
   for k, v in params.items():
@@ -128,9 +128,10 @@ def load_sweep(path: str | Path, scene: str | Path | None = None) -> configs_lib
   """The sweep config of the TOML file ``path`` with the scene preset ``scene`` merged in
   (``sweep_data``; None: ``configs.load_sweep``); raises ``user_input.UserError`` (one line)."""
   preset = load(scene)
-  if preset is None:
-    return configs_lib.load_sweep(path)
-  return configs_lib.parse_sweep(sweep_data(user_input.read_toml(path), preset), str(path))
+  data = user_input.read_toml(path)
+  if preset is not None:
+    data = sweep_data(data, preset)
+  return configs_lib.parse_sweep(data, str(path))
 
 
 def tune_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
