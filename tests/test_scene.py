@@ -126,7 +126,7 @@ def test_generated_mazes_fit_and_differ():
   gs = [catalog.geometry(f"gen:{s}") for s in range(8)]
   assert len({round(g.length, 6) for g in gs}) == 8
   for g in gs:
-    cfg = scene.SceneConfig(robot="peg", n_walls=instances_lib.wall_slots([f"gen:0"]) + 64)
+    cfg = scene.SceneConfig(robot="peg", n_walls=catalog.wall_slots([f"gen:0"]) + 64)
     assert len(g.walls) <= cfg.n_walls
     assert maze.is_past_exit(g, g.exit + 0.01 * g.exit_dir)
 

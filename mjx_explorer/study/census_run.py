@@ -43,7 +43,7 @@ from mjx_explorer.world import catalog
 def wall_slots(spec: str, slots: tuple[int, ...] = ()) -> int:
   """The wall slots of ``spec``'s group: the least of ``slots`` (``--slots``) that holds its
   walls; without one, the maze's own count rounded up to 8."""
-  need = instances_lib.wall_slots([spec])
+  need = catalog.wall_slots([spec])
   return min([s for s in slots if s >= need] or [need])
 
 
@@ -71,7 +71,7 @@ def run_cases(cases: list[Case], planner: str = "paper", trace_every: int = 50,
   traces: dict[int, dict] = {}
   groups: dict[tuple[int, int], list[int]] = {}
   for i, c in enumerate(cases):
-    groups.setdefault((instances_lib.clutter_slots([c.maze]), wall_slots(c.maze, slots)), []).append(i)
+    groups.setdefault((catalog.clutter_slots([c.maze]), wall_slots(c.maze, slots)), []).append(i)
   # A group's remainder below half a batch rides in the next larger group of the same
   # clutter count (more wall slots than it needs) instead of a mostly padded batch.
   keys_sorted = sorted(groups)

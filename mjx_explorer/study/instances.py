@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -94,21 +94,6 @@ def generated(seed: int, n: int) -> list[str]:
   return [f"gen:{int(s)}" for s in seeds]
 
 
-def _slots(geom) -> int:
-  """Wall slots one maze fills: its walls, or a 3-D maze's slabs (``world.maze3d``)."""
-  return len(geom.slabs) if getattr(geom, "dim", 2) == 3 else len(geom.walls)
-
-
-def wall_slots(specs: Iterable[str], multiple: int = 8, generator: Generator = ()) -> int:
-  """Wall slots for a set of mazes: the most walls of any, rounded up to ``multiple``."""
-  most = max(_slots(catalog.geometry(s, generator)) for s in specs)
-  return int(multiple * math.ceil(most / multiple))
-
-
-def clutter_slots(specs: Iterable[str], generator: Generator = ()) -> int:
-  return max(len(catalog.geometry(s, generator).clutter) for s in specs)
-
-
 def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Generator = (),
               window_label: str = "window", **options) -> scene_lib.SceneConfig:
   """The smallest scene config that holds every instance's maze, with a floor where one sets
@@ -119,7 +104,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
   the floor, which a screw lying on the floor passes under, so that it could neither wedge
   against a wall nor stay in the channel (docs/FIDELITY.md, H12)."""
   mazes = {i.maze for i in instances}
-  if clutter_slots(mazes, generator):
+  if catalog.clutter_slots(mazes, generator):
     options.setdefault("wall_geom", "box")
   dims = {getattr(catalog.geometry(s, generator), "dim", 2) for s in mazes}
   if 3 in dims:  # a 3-D maze's floor and ceiling slabs are boxes (world.scene3d)
@@ -130,7 +115,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
     options.setdefault("wall_geom", "box")
   options["floor"] = options.get("floor", False) or any(i.floor_gap is not None
                                                         for i in instances)
-  n_walls = wall_slots(mazes, generator=generator)
+  n_walls = catalog.wall_slots(mazes, generator=generator)
   window = options.get("window", 0)
   if window > n_walls:  # before any compute (XLA's top_k would fail half a minute later)
     from mjx_explorer.user_input import UserError  # noqa: PLC0415
@@ -138,7 +123,7 @@ def scene_for(instances: Sequence[Instance], robot: str = "panda", generator: Ge
                     f"scene holds (the most walls of its mazes, rounded up to 8); use at most "
                     f"{n_walls} (the full scene's model) or 0 (the full scene)")
   return scene_lib.SceneConfig(robot=robot, n_walls=n_walls,
-                               n_clutter=clutter_slots(mazes, generator), **options)
+                               n_clutter=catalog.clutter_slots(mazes, generator), **options)
 
 
 def world_of(config: scene_lib.SceneConfig, instance: Instance,

@@ -79,6 +79,22 @@ FIRST_LINE = 0.08
 ``line_length``'s upper end must reach it."""
 
 
+def _slots(geom) -> int:
+  """Wall slots one maze fills: its walls, or a 3-D maze's slabs (``world.maze3d``)."""
+  return len(geom.slabs) if getattr(geom, "dim", 2) == 3 else len(geom.walls)
+
+
+def wall_slots(specs, multiple: int = 8, generator: tuple[tuple[str, Any], ...] = ()) -> int:
+  """Wall slots for a set of mazes: the most walls of any, rounded up to ``multiple``."""
+  most = max(_slots(geometry(s, generator)) for s in specs)
+  return int(multiple * math.ceil(most / multiple))
+
+
+def clutter_slots(specs, generator: tuple[tuple[str, Any], ...] = ()) -> int:
+  """Clutter slots for a set of mazes: the most screws of any."""
+  return max(len(geometry(s, generator).clutter) for s in specs)
+
+
 def _sample(rng: np.random.Generator, name: str, n_segments: tuple[int, int], channel_width: float,
             wall_thickness: float, wall_height: float, corner_prob: float,
             line_length: tuple[float, float], arc_radius: tuple[float, float],
