@@ -23,6 +23,7 @@ File::
 from __future__ import annotations
 
 import dataclasses
+import sys
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -47,6 +48,7 @@ class Scene:
   params: tuple[tuple[str, float], ...] = ()
   source: str = "<scene>"
   description: str = ""
+  fitted_on: str | None = None  # the physics backend a calibration fitted it on (None: no [fit])
 
 
 def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
@@ -87,7 +89,29 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
     raise error(source, "name", f"must be a string, got {name!r}")
   return Scene(name, tuple(sorted((k, float(v)) for k, v in world.items())),
                tuple(sorted((k, float(v)) for k, v in params.items())), source,
-               str(data.get("description", "")))
+               str(data.get("description", "")), fitted_on(data, source))
+
+
+def fitted_on(data: Mapping[str, Any], source: str = "<scene>") -> str | None:
+  """The backend a fitted scene was fitted on: its ``[fit]`` table's ``backend``, ``"mjx"``
+  where a ``[fit]`` table has none (every calibration before the C backend ran on MJX),
+  None without a ``[fit]`` table."""
+  if "fit" not in data:
+    return None
+  backend = dict(data["fit"]).get("backend", "mjx")
+  if backend not in configs_lib.BACKENDS:
+    raise error(source, "fit.backend", f"unknown backend {backend!r} (one of "
+                f"{', '.join(configs_lib.BACKENDS)})")
+  return backend
+
+
+def engine_note(scene: Scene | None, backend: str) -> str | None:
+  """One line where ``scene`` was fitted on another physics backend than ``backend`` runs:
+  a fit does not transfer between the engines (docs/FIDELITY.md H15). None otherwise."""
+  if scene is None or scene.fitted_on in (None, backend):
+    return None
+  return (f"note: {scene.source} was fitted on backend {scene.fitted_on!r}, this run uses "
+          f"{backend!r}; a fit does not transfer between the engines (docs/FIDELITY.md H15)")
 
 
 def load(path: str | Path | None) -> Scene | None:
@@ -131,7 +155,11 @@ def load_sweep(path: str | Path, scene: str | Path | None = None) -> configs_lib
   data = user_input.read_toml(path)
   if preset is not None:
     data = sweep_data(data, preset)
-  return configs_lib.parse_sweep(data, str(path))
+  config = configs_lib.parse_sweep(data, str(path))
+  note = engine_note(preset, config.backend)
+  if note:
+    print(note, file=sys.stderr)
+  return config
 
 
 def tune_data(data: Mapping[str, Any], scene: Scene | None) -> dict[str, Any]:
