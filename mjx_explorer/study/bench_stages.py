@@ -414,7 +414,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.robot, args.wall_geom, args.batch = data["robot"], data["wall_geom"], data["batch"]
     args.steps = data["steps"]
     data["one_step"] = one_step(args)
-    data["one_step_env"] = {k: v for k, v in __import__("bench_report").environment().items()
+    from mjx_explorer.study import bench_report  # noqa: PLC0415 (moved into the package)
+    data["one_step_env"] = {k: v for k, v in bench_report.environment().items()
                             if k in ("date", "commit")}
     args.add_one_step.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n",
                                  encoding="utf-8")
