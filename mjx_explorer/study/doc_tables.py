@@ -404,12 +404,15 @@ def bench_c_summary(root: Path, meta: Mapping) -> str:
   the MJX explorer with its window, the C-backend explorer and bare MuJoCo C (median rounds),
   and the C backend against both MJX explorers."""
   data = inputs.read_json(inputs.paths(root, meta)[0])
-  lines = ["| batch | MJX explorer (full scene) | MJX explorer, window K = "
-           f"{data['rows'][0]['window']} | C-backend explorer | bare MuJoCo C (`Batch.step`) | "
-           "C / MJX full | C / MJX window |", "|---:|---:|---:|---:|---:|---:|---:|"]
+  walls = len({r.get("n_walls") for r in data["rows"]}) > 1  # rows at several wall counts
+  lines = [("| walls " if walls else "") + "| batch | MJX explorer (full scene) | MJX explorer, "
+           f"window K = {data['rows'][0]['window']} | C-backend explorer | bare MuJoCo C "
+           "(`Batch.step`) | C / MJX full | C / MJX window |",
+           ("|---:" if walls else "") + "|---:|---:|---:|---:|---:|---:|---:|"]
   for r in data["rows"]:
     t = r["rate"]
-    lines.append(f"| {r['batch']} | {_rate_text(t['mjx'])} | {_rate_text(t['window'])} | "
+    lines.append((f"| {r['n_walls']} " if walls else "")
+                 + f"| {r['batch']} | {_rate_text(t['mjx'])} | {_rate_text(t['window'])} | "
                  f"{_rate_text(t['c'])} | {_rate_text(t['bare_c'])} | {t['c'] / t['mjx']:.2f} | "
                  f"{t['c'] / t['window']:.2f} |")
   return "\n".join(lines)
