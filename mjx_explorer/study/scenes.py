@@ -17,7 +17,8 @@ File::
   friction = 0.45
   [params]
   noise_std = 0.05
-  [fit]            # free-form notes (the calibration writes its distance here); not read
+  [fit]            # the calibration's notes (its distance, ...); only ``backend`` is read:
+                   # the engine it was fitted on (``fitted_on``; absent: "mjx")
 """
 
 from __future__ import annotations
