@@ -34,11 +34,12 @@ for job in "$@"; do
              --label "GPU (1x $GPU_NAME)" --json "$OUT/bench_sizes.json" &&
              cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     # Issue 27: the window's equivalence at GPU scale (4 sweeps of 4096 Panda instances, each
-    # folder written as it goes; equivalence.md is the verdict).
+    # folder written as it goes; equivalence.md is the verdict). One full-scene sweep took 256 s
+    # on an H100, so split the runs over calls (WEQ_RUNS) and carry the finished folders.
     window_eq) timeout "${WEQ_LIMIT:-420}" python3 scripts/window_equivalence.py \
-               examples/window_equivalence_gpu.toml --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu";
-             cp "$OUT/weq_gpu/equivalence.md" "$OUT/window_equivalence_gpu.md" 2>/dev/null;
-             for d in "$OUT"/weq_gpu/*/; do [ -f "$d/results.csv" ] && gzip -f "$d/results.csv"; done ;;
+               examples/window_equivalence_gpu.toml --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu" \
+               --runs ${WEQ_RUNS:-full window shift+ shift-};
+             cp "$OUT/weq_gpu/equivalence.md" "$OUT/window_equivalence_gpu.md" 2>/dev/null ;;
     sweep) cli sweep examples/sweep_gpu.toml --out /tmp/sweep_gpu --quiet &&
              cp /tmp/sweep_gpu/summary.md "$OUT/sweep_gpu_summary.md" &&
              gzip -c /tmp/sweep_gpu/results.csv > "$OUT/sweep_gpu_results.csv.gz" ;;

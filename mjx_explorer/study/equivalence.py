@@ -123,7 +123,8 @@ def window_report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dic
       f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows, no more outcomes changed "
       "than by either shift, no metric moved further than by the shifts or the tolerance).\n"
       f"- Wall time (compile included): " +
-      ", ".join(f"{r} {seconds[r]:.0f} s" for r in RUNS) + ".\n\n"
+      ", ".join(f"{r} {seconds[r]:.0f} s" if r in seconds else f"{r} (an earlier call)"
+                for r in RUNS) + ".\n\n"
       f"Largest difference from the full scene over the {cmp['complete']} robust instances "
       "every run completes:\n\n"
       "| metric | window | 1 um shift | tolerance | window within shift or tolerance |\n"
@@ -199,7 +200,15 @@ def cmd_window(args) -> int:
       "window": dataclasses.replace(base, window=args.window, window_every=args.window_every),
       **shifted(base, args.shift),
   }
-  seconds = run_variants(variants, RUNS, out, base.instances)
+  runs = args.runs or RUNS
+  unknown = sorted(set(runs) - set(RUNS))
+  if unknown:
+    raise UserError(f"--runs: {unknown[0]!r} is not one of {', '.join(RUNS)}")
+  seconds = run_variants(variants, [r for r in RUNS if r in runs], out, base.instances)
+  missing = [r for r in RUNS if not (out / r / "summary.json").exists()]  # written once complete
+  if missing:
+    print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
+    return 0
   cmp = compare({r: results.read_table(out / r / "results.csv") for r in RUNS})
   text = window_report(base, args.window, args.window_every, args.shift, cmp, seconds)
   (out / "equivalence.md").write_text(text)
@@ -232,6 +241,9 @@ def window_parser(prog: str = "window_equivalence.py") -> entry.Parser:
   p.add_argument("--window", type=int, default=8)
   p.add_argument("--window-every", type=int, default=20)
   p.add_argument("--shift", type=float, default=1e-6, help="start shift of the floor runs, m")
+  p.add_argument("--runs", nargs="+", default=None, metavar="RUN",
+                 help="run only these of full, window, shift+, shift- (a GPU call at a time); "
+                      "the comparison is written once all four folders are complete")
   p.set_defaults(func=cmd_window)
   return p
 
