@@ -39,6 +39,8 @@ for job in "$@"; do
     window_eq) timeout "${WEQ_LIMIT:-420}" python3 scripts/window_equivalence.py \
                examples/window_equivalence_gpu.toml --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu" \
                --runs ${WEQ_RUNS:-full window shift+ shift-};
+             # The device tool brings back no path with a '+': copy shift+ to shift_plus.
+             [ -d "$OUT/weq_gpu/shift+" ] && cp -r "$OUT/weq_gpu/shift+" "$OUT/weq_gpu/shift_plus"
              cp "$OUT/weq_gpu/equivalence.md" "$OUT/window_equivalence_gpu.md" 2>/dev/null ;;
     sweep) cli sweep examples/sweep_gpu.toml --out /tmp/sweep_gpu --quiet &&
              cp /tmp/sweep_gpu/summary.md "$OUT/sweep_gpu_summary.md" &&

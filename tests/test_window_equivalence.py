@@ -67,3 +67,42 @@ def test_the_backend_study_compares_c_as_the_variant_of_mjx():
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
   one_line.assert_one_line(main, argv, flag, capsys)
+
+
+def test_runs_flag_names_only_the_four_runs(capsys):
+  one_line.assert_one_line(weq.window_main, ["x.toml", "--runs", "shift_plus"], "--runs", capsys)
+
+
+def _write(path, table):
+  import csv
+  cols = list(table)
+  with open(path, "w", newline="") as f:
+    w = csv.writer(f)
+    w.writerow(cols)
+    for i in range(len(table["index"])):
+      w.writerow([table[c][i] for c in cols])
+
+
+def test_documents_table_counts_changes_and_says_when_one_shift_stands_in(tmp_path):
+  full = _table(FULL, [10.0, 20.0, 5.0, 8.0])
+  runs = {"full": full, "window": _table(["success"] * 4, [10.0, 20.15, 5.0, 8.0]),
+          "shift-": _table(["error", "success", "error", "success"], [10.0, 19.8, 5.0, 8.0]),
+          "shift+": _table(["success", "success", "error", "error"], [10.0, 20.5, 5.0, 8.0])}
+  for name, table in runs.items():
+    _write(tmp_path / f"{name}.csv", table)
+  data = lambda names: ", ".join(f"{n}={n}.csv" for n in names)  # noqa: E731
+  one = weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-"]), "missing": "lost"})
+  # The window changes instance 2 (error -> success), the -1 um shift instance 0.
+  assert "| window | 1 (1 on instances no shift changes; 0 overflows) |" in one
+  assert "| shift- 1 um | 1 |" in one and "shift+" not in one.split("Over")[0]
+  assert "standing in for both shifts (lost)" in one and "**PASS**" in one
+  both = weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})
+  assert "standing in" not in both and "| shift+ 1 um | 1 |" in both
+  assert "**PASS**" in both
+  # Instance 1 completes in every run and no shift changes it: the shifts move its CT by
+  # 0.2 s (-1 um) and 0.5 s (+1 um). A window moving it 0.3 s fails against the -1 um shift
+  # alone and passes against both.
+  _write(tmp_path / "window.csv", _table(["success"] * 4, [10.0, 20.3, 5.0, 8.0]))
+  assert "**FAIL** on the maximum of ct" in weq.runs_table(
+      tmp_path, {"data": data(["full", "window", "shift-"])})
+  assert "**PASS**" in weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})

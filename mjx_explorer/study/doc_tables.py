@@ -450,6 +450,15 @@ def _mazes3d(name: str) -> Callable[[Path, Mapping], str]:
   return render_mazes3d
 
 
+def _equivalence(name: str) -> Callable[[Path, Mapping], str]:
+  """A renderer of ``study.equivalence`` (docs/BENCHMARKS.md, issue 27), imported when used."""
+  def render_equivalence(root: Path, meta: Mapping) -> str:
+    from mjx_explorer.study import equivalence  # noqa: PLC0415
+    return getattr(equivalence, name)(root, meta)
+  render_equivalence.__doc__ = f"``study.equivalence.{name}``."
+  return render_equivalence
+
+
 KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "sweep-maze-profile": sweep_maze_profile,
     "calibration-profiles": calibration_profiles,
@@ -478,6 +487,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "mazes3d-aborts": _mazes3d("aborts_table"),
     "tune-compare": _tune_compare("compare_kind"),
     "tune-gradient-quality": _tune_compare("quality_kind"),
+    "window-equivalence": _equivalence("runs_table"),
 }
 
 

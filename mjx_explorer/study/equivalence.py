@@ -193,6 +193,10 @@ def cmd_window(args) -> int:
   if args.window < 1 or args.window_every < 1:
     flag = "--window" if args.window < 1 else "--window-every"
     raise UserError(f"{flag}: give a positive count")
+  runs = args.runs or RUNS
+  unknown = sorted(set(runs) - set(RUNS))
+  if unknown:
+    raise UserError(f"--runs: {unknown[0]!r} is not one of {', '.join(RUNS)}")
   base = configs.load_sweep(args.config)
   out = Path(args.out)
   variants = {
@@ -200,10 +204,6 @@ def cmd_window(args) -> int:
       "window": dataclasses.replace(base, window=args.window, window_every=args.window_every),
       **shifted(base, args.shift),
   }
-  runs = args.runs or RUNS
-  unknown = sorted(set(runs) - set(RUNS))
-  if unknown:
-    raise UserError(f"--runs: {unknown[0]!r} is not one of {', '.join(RUNS)}")
   seconds = run_variants(variants, [r for r in RUNS if r in runs], out, base.instances)
   missing = [r for r in RUNS if not (out / r / "summary.json").exists()]  # written once complete
   if missing:
@@ -268,3 +268,71 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
   ap = backend_parser(prog)
   ap.set_defaults(command=f"python scripts/backend_equivalence.py {' '.join(argv)}")
   return entry.main(ap, argv)
+
+
+# ------------------------------------------------------------------ the documents' table
+
+
+def _read_any(path: Path) -> dict:
+  """``results.read_table`` of a results.csv or its gzip (committed data)."""
+  if path.suffix != ".gz":
+    return results.read_table(path)
+  import gzip  # noqa: PLC0415
+  import tempfile  # noqa: PLC0415
+  with tempfile.TemporaryDirectory() as tmp:
+    plain = Path(tmp) / "results.csv"
+    plain.write_bytes(gzip.decompress(path.read_bytes()))
+    return results.read_table(plain)
+
+
+QUANTILES = (50, 90, 99, 100)
+"""The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
+
+
+def runs_table(root: Path, meta) -> str:
+  """docs/BENCHMARKS.md's table of a window equivalence sweep from its committed
+  results.csv(.gz), ``meta["data"]`` as ``full=..., window=..., shift-=...[, shift+=...]``.
+
+  Where one shift's folder is missing (``meta["missing"]`` says why), the other stands in for
+  both in ``compare`` and ``passed``, and the verdict says so. Besides the criterion's
+  maxima, per metric the quantiles of |run - full| over the instances every run completes
+  and no shift changes, for the window and for each shift, and the fraction over the
+  tolerance: the maximum of a heavy tail over thousands of instances is one instance."""
+  from mjx_explorer.study import table_inputs  # noqa: PLC0415
+  tables = {label: _read_any(path) for label, path in table_inputs.labelled(root, meta)}
+  shifts = [s for s in ("shift+", "shift-") if s in tables]
+  stand_in = len(shifts) == 1
+  if stand_in:
+    tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
+  cmp = compare(tables)
+  t = {k: _sorted(v) for k, v in tables.items()}
+  f = t["full"]
+  sens = np.zeros(cmp["n"], bool)
+  for s in shifts:
+    sens |= f["outcome"] != t[s]["outcome"]
+  done = np.all([t[k]["outcome"] == "success" for k in ["full", "window", *shifts]], axis=0) & ~sens
+  lines = [
+      f"| run | outcomes changed against the full scene (of {cmp['n']}) |",
+      "|---|---:|",
+      f"| window | {len(cmp['window_differs'])} ({len(cmp['robust_differs'])} on instances no "
+      f"shift changes; {cmp['overflow']} overflows) |"]
+  lines += [f"| {s} 1 um | {int(np.sum(f['outcome'] != t[s]['outcome']))} |" for s in shifts]
+  q = " / ".join(f"p{x}" if x < 100 else "max" for x in QUANTILES)
+  lines += ["", f"| metric | tolerance | window: abs. difference {q} | over tolerance |"
+            + "".join(f" {s}: abs. difference {q} | over tolerance |" for s in shifts),
+            "|---|---:|---:|---:|" + "---:|---:|" * len(shifts)]
+  for m, tol in TOLERANCE.items():
+    cells = []
+    for run in ["window", *shifts]:
+      d = np.abs(f[m] - t[run][m])[done]
+      cells.append(" / ".join(f"{v:.3g}" for v in np.percentile(d, QUANTILES)))
+      cells.append(f"{np.mean(d > tol):.1%}".replace("%", " %"))
+    lines.append(f"| {m} | {tol:g} | " + " | ".join(cells) + " |")
+  verdict = "PASS" if passed(cmp) else "FAIL"
+  fails = [m for m in TOLERANCE if not within(cmp, m)]
+  lines += ["", f"Over {int(done.sum())} instances every run completes and no shift changes. "
+            f"The criterion (module docstring of `study.equivalence`): **{verdict}**"
+            + (f" on the maximum of {', '.join(fails)}" if fails else "")
+            + (f", with {shifts[0]} standing in for both shifts ({meta.get('missing', 'the other is missing')})"
+               if stand_in else "") + "."]
+  return "\n".join(lines)
