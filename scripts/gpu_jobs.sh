@@ -72,9 +72,12 @@ for job in "$@"; do
     # Each writes into $OUT as it goes: a job cut short still brings its rows back.
     calibrate) timeout "${CALIBRATE_LIMIT:-300}" python3 -m mjx_explorer.cli calibrate \
                examples/calibrate_gpu.toml --out "$OUT/calibrate_gpu" ;;
+    # One sweep per scene kind: the cluttered maze's clutter slots would slow a mixed batch.
     validate) scene=${VALIDATE_SCENE:-$OUT/calibrate_gpu/scene.toml}
-             timeout "${VALIDATE_LIMIT:-150}" python3 -m mjx_explorer.cli sweep examples/validate_gpu.toml \
-               --scene "$scene" --out "$OUT/validate_$(basename "$scene" .toml)" --quiet ;;
+             for exp in exp2 exp3; do
+               timeout "${VALIDATE_LIMIT:-150}" python3 -m mjx_explorer.cli sweep examples/validate_gpu_$exp.toml \
+                 --scene "$scene" --out "$OUT/validate_${exp}_$(basename "$scene" .toml)" --quiet
+             done ;;
     ledger) timeout "${LEDGER_LIMIT:-200}" python3 -m mjx_explorer.cli sweep examples/ledger_gpu.toml \
                --out "$OUT/ledger_gpu" --quiet ;;
     # H12: the dense clutter with the capsule peg and with the prism (the paper's cylinder).
