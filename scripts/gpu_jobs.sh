@@ -36,7 +36,13 @@ for job in "$@"; do
     # Issue 27: the window's equivalence at GPU scale (4 sweeps of 4096 Panda instances, each
     # folder written as it goes; equivalence.md is the verdict). One full-scene sweep took 256 s
     # on an H100, so split the runs over calls (WEQ_RUNS) and carry the finished folders.
-    window_eq) timeout "${WEQ_LIMIT:-420}" python3 scripts/window_equivalence.py \
+    # WEQ_FROM=docs/bench/weq_gpu restores the runs committed there (results, manifest, summary).
+    window_eq) for f in ${WEQ_FROM:+"$WEQ_FROM"/*.sweep.json}; do r=$(basename "$f" .sweep.json)
+               mkdir -p "$OUT/weq_gpu/$r" && cp "$f" "$OUT/weq_gpu/$r/sweep.json" &&
+                 cp "$WEQ_FROM/$r.summary.json" "$OUT/weq_gpu/$r/summary.json" &&
+                 zcat "$WEQ_FROM/$r.results.csv.gz" > "$OUT/weq_gpu/$r/results.csv"
+             done
+             timeout "${WEQ_LIMIT:-420}" python3 scripts/window_equivalence.py \
                examples/window_equivalence_gpu.toml --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu" \
                --runs ${WEQ_RUNS:-full window shift+ shift-};
              # The device tool brings back no path with a '+': copy shift+ to shift_plus.
