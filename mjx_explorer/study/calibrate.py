@@ -41,7 +41,6 @@ from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.user_input import REQUIRED, Field, error
 from mjx_explorer.study import configs as configs_lib
-from mjx_explorer.study import input_limits
 from mjx_explorer.study import design as design_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
@@ -166,7 +165,7 @@ def parse(data: Mapping, source: str = "<config>") -> CalibrateConfig:
     catalog.geometry(c["maze"])
   except ValueError as err:
     raise error(source, "maze", str(err)) from None
-  input_limits.check_mazes([c["maze"]], source,
+  user_input.check_mazes([c["maze"]], source,
                            family={k: [*bounds.get(k, ())] for k in fields_lib.GEOMETRY_KEYS},
                            family_fields={k: f"factors.{k}" for k in fields_lib.GEOMETRY_KEYS})
   scene = None

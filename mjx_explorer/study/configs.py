@@ -20,7 +20,6 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.user_input import REQUIRED, Field, Range, error
 from mjx_explorer.loop import differentiable
 from mjx_explorer.planning import select
-from mjx_explorer.study import input_limits
 from mjx_explorer.world import limits
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import fields as fields_lib
@@ -66,7 +65,7 @@ OPTIMIZERS = ("adam", "sgd")
 WORLD_KEYS = fields_lib.KEYS
 """Per-instance world fields: ``[world]`` ranges or ``[grid]`` values (``fields.TABLE``)."""
 GEN_ANY = user_input.GEN_ANY
-GENERATOR_KEYS = input_limits.GENERATOR_KEYS
+GENERATOR_KEYS = user_input.GENERATOR_KEYS
 """Options of ``catalog.generate`` a tuning set's ``generator`` table may give."""
 
 _RANGE0 = Field("range", (0.0, 0.0))
@@ -280,7 +279,7 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
     raise error(source, "backend", "'c' holds every wall in its C models; the wall window "
                 "(window > 0) is MJX's: set window = 0 or backend = \"mjx\"")
   # last, the mazes themselves (their geometry built): starts and the family's sizes
-  input_limits.check_mazes(
+  user_input.check_mazes(
       world["mazes"], source, world["lateral"], "world.lateral",
       widths=list(world["channel_width"] or ()) + list(dict(world_grid).get("channel_width", ())),
       family={k: list(world[k] or ()) + list(dict(world_grid).get(k, ()))
@@ -393,10 +392,10 @@ def _maze_set(t: Mapping, key: str, source: str, default_seed: int) -> MazeSet:
     raise error(source, key, "no mazes: give mazes = [...] and/or n_generated > 0")
   user_input.check_memory((len(t["mazes"]) + t["n_generated"]) * t["starts"],
                           user_input.PLANNED_BYTES, source, f"{key}.starts", "instances")
-  options = input_limits.check_generator(t["generator"], source, f"{key}.generator")
+  options = user_input.check_generator(t["generator"], source, f"{key}.generator")
   gen = tuple(sorted(options.items()))
   specs = list(t["mazes"]) + (["gen:0"] if t["n_generated"] else [])
-  input_limits.check_mazes(specs, source, t["lateral"], f"{key}.lateral", options)
+  user_input.check_mazes(specs, source, t["lateral"], f"{key}.lateral", options)
   seed = default_seed if t["seed"] is None else t["seed"]
   return MazeSet(t["mazes"], t["n_generated"], seed, gen, t["starts"], t["lateral"],
                  t["heading"])
