@@ -106,6 +106,13 @@ def is_num(v: Any) -> bool:
   return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def one_of(v: Any, choices: Sequence, source: str, field: str, what: str) -> Any:
+  """``v``, one of ``choices``; else ``<source>: <field>: unknown <what> 'v' (one of ...)``."""
+  if v not in choices:
+    raise error(source, field, f"unknown {what} {v!r} (one of {', '.join(choices)})")
+  return v
+
+
 def check_flags(args: Any, schema: Schema) -> None:
   """Command-line flags through the schema: each given (not None) ``args.<key>`` as
   ``value`` of its ``Field``; the message names the flag (``--solref-timeconst``)."""

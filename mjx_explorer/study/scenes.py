@@ -18,7 +18,7 @@ File::
   [params]
   noise_std = 0.05
   [fit]            # the calibration's notes (its distance, ...); only ``backend`` is read:
-                   # the engine it was fitted on (``fitted_on``; absent: "mjx")
+                   # the engine it was fitted on (``Scene.fitted_on``; absent: "mjx")
 """
 
 from __future__ import annotations
@@ -88,22 +88,14 @@ def parse(data: Mapping[str, Any], source: str = "<scene>") -> Scene:
   name = data.get("name", Path(source).stem)
   if not isinstance(name, str):
     raise error(source, "name", f"must be a string, got {name!r}")
+  # the backend it was fitted on: [fit].backend, "mjx" where a [fit] table has none (every
+  # calibration before the C backend ran on MJX), None without a [fit] table
+  fitted_on = None if "fit" not in data else user_input.one_of(
+      dict(data["fit"]).get("backend", "mjx"), configs_lib.BACKENDS, source, "fit.backend",
+      "backend")
   return Scene(name, tuple(sorted((k, float(v)) for k, v in world.items())),
                tuple(sorted((k, float(v)) for k, v in params.items())), source,
-               str(data.get("description", "")), fitted_on(data, source))
-
-
-def fitted_on(data: Mapping[str, Any], source: str = "<scene>") -> str | None:
-  """The backend a fitted scene was fitted on: its ``[fit]`` table's ``backend``, ``"mjx"``
-  where a ``[fit]`` table has none (every calibration before the C backend ran on MJX),
-  None without a ``[fit]`` table."""
-  if "fit" not in data:
-    return None
-  backend = dict(data["fit"]).get("backend", "mjx")
-  if backend not in configs_lib.BACKENDS:
-    raise error(source, "fit.backend", f"unknown backend {backend!r} (one of "
-                f"{', '.join(configs_lib.BACKENDS)})")
-  return backend
+               str(data.get("description", "")), fitted_on)
 
 
 def engine_note(scene: Scene | None, backend: str) -> str | None:
