@@ -219,23 +219,27 @@ def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer) -> Cal
   n = robot_lib.get(cfg.scene.robot).n_dof
   dt = cfg.dt
 
-  def one(world, params, state, fields, slot):
+  def one(world, params, state, fields, slot, shared):
     template = mjx.make_data(m)
     d = template.replace(
         time=fields["time"].astype(template.time.dtype) + dt,  # the time the step reaches
         **{k: fields[k].astype(getattr(template, k).dtype) for k in FIELDS if k != "sensordata"},
         sensordata=fields["sensordata"].astype(template.qpos.dtype))
-    state, row = rollout_lib.control_step(ccfg, m, world, params, state.replace(d=d), slot)
+    state, row = rollout_lib.control_step(ccfg, m, world, params, state.replace(d=d), slot,
+                                          shared)
     command = jnp.concatenate([state.d.ctrl[:n], state.d.qfrc_applied[:n]])
     return state.replace(d=None), command, row
 
   def step(worlds, params, bufs, fields):
     state = packer.unpack(bufs)
-    # One ring-buffer slot for the batch, as rollout.advance takes it (lockstep).
+    # One ring-buffer slot and one history index for the batch, as rollout.advance takes
+    # them (lockstep): the history's reads are dynamic slices, not per-lane gathers (the
+    # same positions, bit for bit; about 70 us less per step at batch 64 on 2 cores).
     slot = state.planner.count[0] % state.planner.history.shape[1]
+    shared = rollout_lib.lockstep(ccfg, params, state.planner)
     state, command, row = jax.vmap(
-        one, in_axes=(0, rollout_lib.params_axes(params), 0, 0, None))(
-            worlds, params, state, fields, slot)
+        one, in_axes=(0, rollout_lib.params_axes(params), 0, 0, None, None))(
+            worlds, params, state, fields, slot, shared)
     # Whether every lane has its outcome: one scalar out, so the host's "all done?" test
     # reads it instead of copying the whole state (the planner history) back every block.
     return (packer.pack(state), command, row if cfg.trace_every else None,
@@ -266,15 +270,59 @@ class Timing:
   steps: int = 0
 
 
-class Runner:
-  """The C-backend counterpart of ``study.runner.Runner`` (same ``run`` and results).
+PARTS = 1
+"""Default of ``Runner(parts=...)``: the batch is stepped whole (see ``Runner``)."""
 
-  ``nthread``: MuJoCo C threads (None: ``$MJX_EXPLORER_C_THREADS`` or every CPU).
-  ``timing``: time the parts of each step (``Timing``; costs a little).
+
+def part_bounds(batch: int, parts: int) -> list[tuple[int, int]]:
+  """``parts`` contiguous lane ranges [start, stop) covering ``batch`` lanes, as even as
+  ``np.array_split`` makes them (at most ``batch`` parts, none empty)."""
+  parts = max(1, min(parts, batch))
+  edges = np.cumsum([0] + [len(a) for a in np.array_split(np.arange(batch), parts)])
+  return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])]
+
+
+def _lanes(tree: Any, lo: int, hi: int) -> Any:
+  return jax.tree_util.tree_map(lambda x: x[lo:hi], tree)
+
+
+@dataclasses.dataclass
+class _Part:
+  """One pipelined part of a batch: its C batch and views, its lanes' worlds and params,
+  its packed JAX state, and the results of its step in flight."""
+
+  b: mujoco.batch.Batch
+  fields: dict
+  ctrl: np.ndarray
+  applied: np.ndarray
+  worlds: Any
+  params: Any
+  bufs: tuple
+  command: Any = None
+  row: Any = None
+  all_done: Any = True
+
+
+class Runner:
+  """The C-backend counterpart of ``loop.runner.Runner`` (same ``run`` and results).
+
+  ``nthread``: MuJoCo C threads of each C batch (None: ``$MJX_EXPLORER_C_THREADS`` or
+  every CPU). ``timing``: time the parts of each step (``Timing``; costs a little).
+
+  ``parts`` (default ``PARTS``): split the batch into that many contiguous parts, each with
+  its own C batch (``mujoco.batch.Batch``) and its own JAX state, and pipeline them: while
+  the JAX step of part p runs (JAX dispatch is asynchronous; ``Batch.step`` releases the
+  GIL), MuJoCo C steps part p - 1 (part P - 1 of the step before, for p = 0). Every part
+  still does JAX step t, then C step t; a part's C memory is read by its JAX step only and
+  written by its C step only after that JAX step has returned, so no JAX call reads memory
+  a C step is writing. The results are those of the whole batch, bit for bit
+  (tests/test_backend_c.py): each lane's physics and control are its own, and the shared
+  ring-buffer slot and history index are lane 0's planner count, every lane's (lockstep).
+  One step program per part width.
   """
 
   def __init__(self, cfg: rollout_lib.RolloutConfig, segment: float = 5.0,
-               nthread: int | None = None, timing: bool = False):
+               nthread: int | None = None, timing: bool = False, parts: int | None = None):
     reason = refusal(cfg)
     if reason:
       raise ValueError(reason)
@@ -287,6 +335,9 @@ class Runner:
     if nthread is None:
       nthread = int(os.environ.get("MJX_EXPLORER_C_THREADS", "0")) or os.cpu_count() or 1
     self.nthread = nthread
+    self.parts = PARTS if parts is None else int(parts)
+    if self.parts < 1:
+      raise ValueError(f"backend 'c': parts must be >= 1 (got {self.parts})")
     self._init = init_fn(cfg)
     self._packer: Packer | None = None
     self._step: Callable | None = None  # built at the first run (the state's layout)
@@ -295,7 +346,7 @@ class Runner:
 
   @property
   def programs(self) -> int:
-    """Step programs compiled (one per batch width; ``Runner.programs``'s meaning)."""
+    """Step programs compiled (one per part width; ``Runner.programs``'s meaning)."""
     return 0 if self._step is None else self._step._cache_size()  # noqa: SLF001
 
   def batch(self, worlds: scene_lib.World) -> mujoco.batch.Batch:
@@ -310,13 +361,19 @@ class Runner:
     b.forward()
     return b
 
+  def batches(self, worlds: scene_lib.World) -> list[mujoco.batch.Batch]:
+    """``batch`` of each part's lanes (``part_bounds``): what ``run`` steps."""
+    n = np.shape(worlds.qpos0)[0]
+    return [self.batch(_lanes(worlds, lo, hi)) for lo, hi in part_bounds(n, self.parts)]
+
   def run(self, worlds: scene_lib.World, params: params_lib.Params, keys: jax.Array,
           progress: bool | str = False, on_segment: Callable[[int], None] | None = None,
           observe: Callable | None = None, hold: float | None = None,
-          c_batch: mujoco.batch.Batch | None = None) -> tuple[dict, Any]:
-    """Runs a batch to the end, as ``study.runner.Runner.run``: (metrics, trace or None).
+          c_batch: Any = None) -> tuple[dict, Any]:
+    """Runs a batch to the end, as ``loop.runner.Runner.run``: (metrics, trace or None).
 
-    ``c_batch``: a batch from ``batch(worlds)`` to run (default: a fresh one).
+    ``c_batch``: the C batches to run, one per part, from ``batches(worlds)`` (or, with one
+    part, the batch of ``batch(worlds)``); default: fresh ones.
     """
     from mjx_explorer import progress as progress_lib  # noqa: PLC0415
     reason = refusal(self.cfg, observe)
@@ -324,45 +381,78 @@ class Runner:
       raise ValueError(reason)
     cfg, n = self.cfg, self.n_dof
     batch = keys.shape[0]
-    b = c_batch if c_batch is not None else self.batch(worlds)
-    views = {k: b.bind(k) for k in FIELDS + ("time", "qfrc_applied")}
-    ctrl_view, applied_view = views["ctrl"], views["qfrc_applied"]
-    state = self._init(self.model, worlds, keys)
+    bounds = part_bounds(batch, self.parts)
+    if c_batch is None:
+      c_batches = self.batches(worlds)
+    else:
+      c_batches = [c_batch] if isinstance(c_batch, mujoco.batch.Batch) else list(c_batch)
+    if len(c_batches) != len(bounds):
+      raise ValueError(f"backend 'c': {len(c_batches)} C batches for {len(bounds)} parts")
+    state = self._init(self.model, worlds, keys)  # the whole batch's: the same in any split
     if self._step is None:
       self._packer = Packer(state)
       self._step = step_fn(cfg, self.model, self._packer)
-    packer = self._packer
-    bufs = packer.pack(state)
-    all_done = np.all(np.asarray(state.acc.done))  # then the step's own flag
-    done = lambda: bool(all_done)
+    packer, step = self._packer, self._step
+    per_lane = rollout_lib.params_axes(params) == 0
+    parts = []
+    for b, (lo, hi) in zip(c_batches, bounds):
+      views = {k: b.bind(k) for k in FIELDS + ("time", "qfrc_applied")}
+      one = len(bounds) == 1
+      parts.append(_Part(
+          b=b, fields={f: views[f] for f in FIELDS + ("time",)}, ctrl=views["ctrl"],
+          applied=views["qfrc_applied"], worlds=worlds if one else _lanes(worlds, lo, hi),
+          params=_lanes(params, lo, hi) if per_lane and not one else params,
+          bufs=packer.pack(state if one else _lanes(state, lo, hi)),
+          all_done=np.all(np.asarray(state.acc.done)[lo:hi])))  # then the step's own flag
+    del state
+    done = lambda: all(bool(p.all_done) for p in parts)
     tm = self.timing
+    clock = time.perf_counter
+
+    def physics(p: _Part) -> None:
+      """Part p's command into its C views (waits for its JAX step), then its C step."""
+      t1 = clock()
+      command = np.asarray(p.command)
+      t2 = clock()
+      p.ctrl[:, :n] = command[:, :n]
+      p.applied[:, :n] = command[:, n:]
+      t3 = clock()
+      p.b.step()
+      if tm is not None:
+        tm.jax += t2 - t1
+        tm.host += t3 - t2
+        tm.physics += clock() - t3
+
     traces, done_at, rows = [], None, []
     total = self.n_segments * self.segment_steps * batch
-    clock = time.perf_counter
-    fields = {f: views[f] for f in FIELDS + ("time",)}
+    pending = None  # the part whose C step is still to run (the last part of the last step)
     with progress_lib.Progress(total, label=progress if isinstance(progress, str) else "",
                                enabled=bool(progress)) as bar:
       for k in range(self.n_segments):
         for i in range(self.segment_steps):
           if not cfg.trace_every and i % cfg.block == 0 and done():
             break  # as rollout.advance's while_loop: no block once every lane is done
-          t1 = clock()
-          bufs, command, row, all_done = self._step(worlds, params, bufs, fields)
-          command = np.asarray(command)
-          t2 = clock()
-          ctrl_view[:, :n] = command[:, :n]
-          applied_view[:, :n] = command[:, n:]
-          t3 = clock()
-          b.step()
-          t4 = clock()
+          for p in parts:
+            t0 = clock()
+            p.bufs, p.command, p.row, p.all_done = step(p.worlds, p.params, p.bufs, p.fields)
+            if tm is not None:
+              tm.jax += clock() - t0  # the dispatch; physics() adds the wait for the result
+            if pending is not None:  # its C step while p's JAX step runs
+              physics(pending)
+            pending = p
+          if len(parts) == 1:
+            physics(pending)
+            pending = None
           if tm is not None:
-            tm.host += t3 - t2
-            tm.jax += t2 - t1
-            tm.physics += t4 - t3
             tm.steps += 1
           if cfg.trace_every and (i + 1) % cfg.trace_every == 0:
-            rows.append(jax.tree_util.tree_map(np.asarray, row))
+            rows.append([p.row for p in parts])
+        if pending is not None:
+          physics(pending)
+          pending = None
         if rows:
+          rows = [jax.tree_util.tree_map(lambda *xs: np.concatenate(
+              [np.asarray(x) for x in xs], axis=0), *r) for r in rows]
           traces.append(jax.tree_util.tree_map(lambda *xs: np.stack(xs), *rows))
           rows = []
         bar.update((k + 1) * self.segment_steps * batch)
@@ -373,8 +463,11 @@ class Runner:
           if (k - done_at) * self.segment_steps * cfg.dt >= (hold or 0.0):
             bar.update(total)
             break
-    state = packer.unpack([np.asarray(x) for x in bufs])
-    self.last_state, self.last_batch = state, b
+    state = jax.tree_util.tree_map(
+        lambda *xs: np.concatenate(xs, axis=0),
+        *[packer.unpack([np.asarray(x) for x in p.bufs]) for p in parts])
+    self.last_state = state
+    self.last_batch = c_batches[0] if len(c_batches) == 1 else c_batches
     trace = None
     if traces:
       trace = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0)[:, :batch], *traces)
