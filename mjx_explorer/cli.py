@@ -171,7 +171,7 @@ def cmd_run(args: argparse.Namespace) -> int:
   from mjx_explorer.loop import rollout as rollout_lib
   from mjx_explorer.study import batches as batches_lib
   from mjx_explorer.study import instances as instances_lib
-  from mjx_explorer.study import runner as runner_lib
+  from mjx_explorer.loop import runner as runner_lib
   from mjx_explorer.viz import paper as paper_plots
   from mjx_explorer.study import summary as summary_lib
   from mjx_explorer.viz import table as table_lib

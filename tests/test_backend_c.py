@@ -16,7 +16,7 @@ from mjx_explorer import params
 from mjx_explorer.loop import backend_c
 from mjx_explorer.loop import rollout
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 
 pytestmark = pytest.mark.xdist_group(__name__)  # one worker: the module-scoped runs once
 

@@ -199,7 +199,8 @@ def _listing(folder: Path) -> dict[str, bytes]:
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, monkeypatch, capsys, files,
                                                       argv, field):
   monkeypatch.chdir(tmp_path)  # default out folders (runs/<maze>) would land here
-  from mjx_explorer.study import runner, tune
+  from mjx_explorer.loop import runner
+  from mjx_explorer.study import tune
 
   def no_compute(*args, **kwargs):
     raise AssertionError("bad input reached the simulation")

@@ -32,7 +32,7 @@ def test_cases_run_in_groups_through_run_planned(monkeypatch):
              "duration": np.full(n, 1.0), "ct": np.ones(n)}
       on_batch(Batch, met, None)
 
-  monkeypatch.setattr(census_run.runner_lib, "run_planned", fake)
+  monkeypatch.setattr(census_run.batches_lib, "run_planned", fake)
   cases = [Case("l_corner", seed=i) for i in range(3)] + [Case("maze1", seed=i) for i in range(2)]
   results, traces = census_run.run_cases(cases, "robust", batch=2, log=lambda s: None,
                                          slots=(64,))

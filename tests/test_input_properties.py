@@ -246,7 +246,8 @@ def check(files: dict[str, Any], argv: list[str], mutation: tuple[str, str | Non
           = None, ok_exit: int | None = None) -> str:
   """Runs ``mjx-explorer argv`` over ``files`` (name -> dict (as TOML) or text) in a fresh
   folder, with the compute stubbed; checks the property. Returns "accepted" or the field."""
-  from mjx_explorer.study import runner, tune
+  from mjx_explorer.loop import runner
+  from mjx_explorer.study import tune
   with tempfile.TemporaryDirectory() as tmp, pytest.MonkeyPatch.context() as mp:
     root = Path(tmp)
     mp.chdir(root)

@@ -14,7 +14,7 @@ from mjx_explorer.loop import metrics
 from mjx_explorer.loop import rollout
 from mjx_explorer.planning import fsm as planner
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.world import robot
 from mjx_explorer.world import scene
 from mjx_explorer.world import catalog

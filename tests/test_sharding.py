@@ -1,4 +1,4 @@
-"""Tests of multi-device sweeps (mjx_explorer.study.sharding): 2 fake CPU devices give 1 device's rows.
+"""Tests of multi-device sweeps (mjx_explorer.loop.sharding): 2 fake CPU devices give 1 device's rows.
 
 XLA creates its CPU devices once per process, so each sweep runs in a subprocess with
 ``--xla_force_host_platform_device_count`` = 1 or 2 (and the CPU flag of ``xla_flags``).
@@ -35,7 +35,7 @@ import json, sys
 import mjx_explorer
 import jax
 from mjx_explorer.loop import rollout
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study import configs
 from mjx_explorer.study import sweep
 config = configs.load_sweep(sys.argv[1])

@@ -20,7 +20,7 @@ from mjx_explorer.control import energy as energy_lib
 from mjx_explorer.loop import rollout
 from mjx_explorer.loop import stages as stages_lib
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.world import scene as scene_lib
 
 STEPS = 60

@@ -14,7 +14,7 @@ from mjx_explorer import cli
 from mjx_explorer import user_input
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.study import configs
 from mjx_explorer.study import sweep

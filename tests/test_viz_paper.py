@@ -98,7 +98,7 @@ def test_render_record_replays_the_runner(recording):
   """The recording's rows are the runner's trace at the same steps; qpos is the peg's pose."""
   from mjx_explorer import params
   from mjx_explorer.study import instances as instances_lib
-  from mjx_explorer.study import runner as runner_lib
+  from mjx_explorer.loop import runner as runner_lib
   rec, cfg, inst = recording
   assert len(rec) == 6 and rec.qpos.shape == (6, 3)
   traced = rollout.RolloutConfig(scene=cfg.scene, duration=cfg.duration, trace_every=100)

@@ -77,7 +77,7 @@ def test_reach_bound():
 def _run(scene_cfg, insts, duration):
   from mjx_explorer import params
   from mjx_explorer.loop import rollout
-  from mjx_explorer.study import runner as runner_lib
+  from mjx_explorer.loop import runner as runner_lib
   cfg = rollout.RolloutConfig(scene=scene_cfg, duration=duration)
   met, _ = runner_lib.Runner(cfg).run(instances.worlds(scene_cfg, insts),
                                       params.make("self-tuning"), instances.keys(insts))

@@ -57,7 +57,7 @@ class RolloutConfig:
     backend: the physics under the one controller and planner: ``"mjx"`` (the whole loop
       one XLA program: ``advance``) or ``"c"`` (experimental: MuJoCo C on the host's
       threads, ``control_step`` one jitted call per step on C's fields; ``loop/backend_c``).
-      ``study.runner.Runner`` runs either; ``advance``/``rollout`` are the MJX program.
+      ``loop.runner.Runner`` runs either; ``advance``/``rollout`` are the MJX program.
   """
 
   scene: scene_lib.SceneConfig = scene_lib.SceneConfig()

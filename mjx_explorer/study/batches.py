@@ -2,13 +2,14 @@
 
 XLA compiles the batch width into the floats (the same instance gives other last bits at
 2, 32 or 64 lanes), so every driver that must reproduce a row builds its batch here, at the
-same width and padded the same way: with copies of the last real lane.
+same width and padded the same way: with copies of the last real lane. ``run_planned`` is
+the one driver from planned instances to per-batch metrics (``loop.runner.Runner``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Iterator, Sequence, TypeVar
+from typing import Any, Callable, Iterator, Sequence, TypeVar
 
 import jax
 import numpy as np
@@ -16,6 +17,8 @@ import numpy as np
 from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import metrics as metrics_lib
+from mjx_explorer.loop import rollout as rollout_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.world import scene as scene_lib
 
@@ -95,4 +98,26 @@ def apply_limits(met: dict[str, np.ndarray], limits: np.ndarray) -> dict[str, np
   out["ct"] = np.where(late, np.nan, np.asarray(met["ct"]))
   timeout = out["outcome"] == metrics_lib.TIMEOUT
   out["duration"] = np.where(timeout, np.minimum(duration, limits), duration)
+  return out
+
+
+def run_planned(cfg: rollout_lib.RolloutConfig, planned: Sequence, size: int, *,
+                runner: runner_lib.Runner | None = None, source: str = "",
+                on_batch: Callable[[Batch, dict, Any], None] | None = None,
+                **options) -> list[tuple[Batch, dict, Any]]:
+  """Every planned instance in batches of ``size`` lanes through one ``Runner``.
+
+  Each batch's metrics get its lanes' time limits (``apply_limits``) and are cut to
+  the real lanes; ``on_batch(batch, metrics, trace)`` follows each batch.
+  Returns: (batch, metrics, trace) of every batch.
+  """
+  runner = runner or runner_lib.Runner(cfg)
+  out = []
+  for batch in batches(cfg.scene, planned, size, source):
+    met, trace = runner.run_batch(batch, **options)
+    met = apply_limits({k: np.asarray(v)[:batch.n_real] for k, v in met.items()},
+                       batch.limits)
+    if on_batch is not None:
+      on_batch(batch, met, trace)
+    out.append((batch, met, trace))
   return out

@@ -5,7 +5,7 @@ One run on one scene and batch (default: Panda, 40 capsule walls, batch 64) comp
 - whole programs, as scripts/benchmark.py builds them (``jit`` of a scan of ``--steps``
   steps over the batch): the bare MJX step of the full scene; the explorer with every term
   computed (``stages.DEFAULT``, the program before the static switches); the explorer as
-  ``study.runner`` compiles it for the batch's Params (``rollout.for_batch``: the terms at
+  ``loop.runner`` compiles it for the batch's Params (``rollout.for_batch``: the terms at
   their zero default compiled out); the same without the energy ledger (``ledger`` off, a
   caller's choice: the tank is off at the defaults, so the energy stage goes);
 - each stage alone (``loop/stages.py``): ``jit(vmap(stage))`` on the Step that the stages

@@ -81,7 +81,8 @@ def run(config: cal.CalibrateConfig, out: str | Path | None = None, quiet: bool 
   """Runs or resumes the calibration into ``out``; returns the best row and the files."""
   from mjx_explorer.loop import rollout as rollout_lib
   from mjx_explorer.study import instances as instances_lib
-  from mjx_explorer.study import runner as runner_lib
+  from mjx_explorer.loop import runner as runner_lib
+  from mjx_explorer.study import batches as batches_lib
   out = Path(out or config.out)
   _prepare(config, out)
   path = out / "history.csv"
@@ -112,8 +113,8 @@ def run(config: cal.CalibrateConfig, out: str | Path | None = None, quiet: bool 
       plist = [p for j, (_, v) in enumerate(group) for p in cal.planned(config, v, j * per)]
       runner = runner or runner_lib.runner_for(cfg)
       t0 = time.perf_counter()
-      (batch, met, _), = runner_lib.run_planned(cfg, plist, config.batch * per, runner=runner,
-                                                source=config.source)
+      (batch, met, _), = batches_lib.run_planned(cfg, plist, config.batch * per, runner=runner,
+                                                 source=config.source)
       wall = (time.perf_counter() - t0) / len(group)
       rows = [cal.history_row(config, r, i, v or {}, cal.split_stats(config, met, j * per), wall)
               for j, (i, v) in enumerate(group)]

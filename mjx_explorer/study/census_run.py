@@ -8,8 +8,8 @@ command line; the cases, classes and tables are ``study/census.py``).
   python scripts/census.py reclassify runs/census
 
 Cases are grouped by the number of wall slots their maze needs (one compiled program per
-group, fixed batch size, the last batch padded with repeats: ``study/batches.py`` through
-``runner.run_planned``) and run with the floating peg on CPU. Each case has its own time
+group, fixed batch size, the last batch padded with repeats: ``batches.run_planned``) and
+run with the floating peg on CPU. Each case has its own time
 limit (``instances.time_limit``: three times the optimal completion time, at least 30 s); a
 group runs to the longest limit in it and an outcome reached after a case's own limit
 counts as a timeout. Every failure is classified from its trace (``census.classify``).
@@ -31,7 +31,7 @@ from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import configs as configs_lib
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study.census import (CLASSES, PROFILES, SHIPPED, TRACE_KEYS, Case, brief,
                                        case_key, census_tables, classify, compare_tables, family,
                                        gen_specs, plan_census, sample_cases)
@@ -109,7 +109,7 @@ def run_cases(cases: list[Case], planner: str = "paper", trace_every: int = 50,
       if checkpoint is not None:
         checkpoint(results, traces)
 
-    runner_lib.run_planned(cfg, [cases[i].planned(i) for i in idx], size, on_batch=done)
+    batches_lib.run_planned(cfg, [cases[i].planned(i) for i in idx], size, on_batch=done)
   return results, traces
 
 

@@ -27,7 +27,7 @@ from mjx_explorer.study import entry
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import replay as replay_lib
 from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study import stats
 from mjx_explorer.study import summary
 

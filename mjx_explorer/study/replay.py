@@ -13,7 +13,7 @@ from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import runner as runner_lib
+from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study.configs import WORLD_KEYS, SweepConfig, parse_sweep
 from mjx_explorer.world import scene as scene_lib
 

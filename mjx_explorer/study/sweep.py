@@ -41,15 +41,15 @@ import numpy as np
 
 from mjx_explorer import user_input
 from mjx_explorer import params as params_lib
+from mjx_explorer import progress as progress_lib
 from mjx_explorer.loop import rollout as rollout_lib
+from mjx_explorer.loop import runner as runner_lib
+from mjx_explorer.loop import sharding
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import files as files_lib
 from mjx_explorer.study import instances as instances_lib
-from mjx_explorer import progress as progress_lib
 from mjx_explorer.study import results as results_lib
-from mjx_explorer.study import runner as runner_lib
 from mjx_explorer.study import scenes as scenes_lib
-from mjx_explorer.study import sharding
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.study.configs import GEN_ANY, WORLD_KEYS, SweepConfig
 from mjx_explorer.world import fields as fields_lib

@@ -2,7 +2,7 @@
 
 A ``TraceRow`` holds the tool centre point, not the joint positions, so rendering starts from
 a replay that also records them: ``record`` runs one instance through the same
-``rollout.advance`` as ``study.runner.Runner`` (a batch of one, observing ``_render_row``) and
+``rollout.advance`` as ``loop.runner.Runner`` (a batch of one, observing ``_render_row``) and
 keeps ``d.qpos`` with the trace row every ``every`` control steps. ``frames`` sets
 each recorded qpos on the scene's C model with the maze compiled in (``scene.c_model``),
 renders it with ``mujoco.Renderer`` and adds three user geoms to ``renderer.scene``: the

@@ -3,15 +3,15 @@
 ``Runner`` owns the compiled programs of one ``RolloutConfig`` and runs any batch of that
 shape through them, in segments of simulated time so that a long run shows progress; with
 ``RolloutConfig.backend = "c"`` it runs MuJoCo C physics under the same controller
-(``loop/backend_c.Runner``, the same metrics).
-``run_planned`` is the one driver from planned instances to per-batch metrics.
+(``backend_c.Runner``, the same metrics). ``study.batches.run_planned`` is the one driver
+from planned instances to per-batch metrics.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import jax
 import numpy as np
@@ -20,9 +20,8 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.loop import backend_c
 from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.loop import stages as stages_lib
-from mjx_explorer.study import batches as batches_lib
+from mjx_explorer.loop import sharding
 from mjx_explorer import progress as progress_lib
-from mjx_explorer.study import sharding
 from mjx_explorer.world import scene as scene_lib
 
 
@@ -140,8 +139,8 @@ class Runner:
     met = rollout_lib.state_metrics(state, self.cfg.dt, gather=sharding.gather, batch=batch)
     return met, trace
 
-  def run_batch(self, batch: batches_lib.Batch, **options) -> tuple[dict, Any]:
-    """``run`` of a ``batches.Batch`` (its padded lanes included)."""
+  def run_batch(self, batch, **options) -> tuple[dict, Any]:
+    """``run`` of a ``study.batches.Batch`` (its padded lanes included)."""
     return self.run(batch.worlds, batch.params, batch.keys, **options)
 
 
@@ -150,25 +149,3 @@ def runner_for(cfg: rollout_lib.RolloutConfig) -> Runner:
   """The ``Runner`` of a ``RolloutConfig`` over every device (``sharding.mesh()``), cached:
   one compile per process."""
   return Runner(cfg, mesh=sharding.mesh())
-
-
-def run_planned(cfg: rollout_lib.RolloutConfig, planned: Sequence, size: int, *,
-                runner: Runner | None = None, source: str = "",
-                on_batch: Callable[[batches_lib.Batch, dict, Any], None] | None = None,
-                **options) -> list[tuple[batches_lib.Batch, dict, Any]]:
-  """Every planned instance in batches of ``size`` lanes through one ``Runner``.
-
-  Each batch's metrics get its lanes' time limits (``batches.apply_limits``) and are cut to
-  the real lanes; ``on_batch(batch, metrics, trace)`` follows each batch.
-  Returns: (batch, metrics, trace) of every batch.
-  """
-  runner = runner or Runner(cfg)
-  out = []
-  for batch in batches_lib.batches(cfg.scene, planned, size, source):
-    met, trace = runner.run_batch(batch, **options)
-    met = batches_lib.apply_limits({k: np.asarray(v)[:batch.n_real] for k, v in met.items()},
-                                   batch.limits)
-    if on_batch is not None:
-      on_batch(batch, met, trace)
-    out.append((batch, met, trace))
-  return out
