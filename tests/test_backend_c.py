@@ -338,3 +338,49 @@ def test_the_model_cache_tells_apart_mazes_that_differ_only_in_a_screws_mass(tmp
   masses = [float(m.body(m.geom("screw0").bodyid[0]).mass[0]) for m in models]
   assert models[0] is not models[1]
   assert masses == pytest.approx([0.002, 0.08])
+
+
+def _assert_trees_equal(a, b, what):
+  for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree_util.tree_leaves(b)):
+    x, y = np.asarray(x), np.asarray(y)
+    assert x.shape == y.shape, (what, path)
+    np.testing.assert_array_equal(x, y, err_msg=f"{what} {jax.tree_util.keystr(path)}")
+
+
+def test_pipelined_parts_give_the_whole_batch_results_bit_for_bit():
+  """``Runner(parts=2)`` (two C batches, the JAX step of one half beside the C step of the
+  other) gives the metrics, the trace, the final JAX state and the final C state of the
+  unsplit run exactly: the lanes are independent and the shared ring-buffer slot is every
+  lane's. Peg on l_corner, free space and into the wall, with noise, bias, delay and joint
+  friction; traced, and untraced with the run ending inside a segment (every lane times out
+  at 0.25 s: the "all done?" break, then the pending C step of the last part)."""
+  instances = [instances_lib.Instance("l_corner", seed=3),
+               instances_lib.Instance("l_corner", heading=-90.0, seed=4),
+               instances_lib.Instance("l_corner", heading=-90.0, seed=5, friction=0.9),
+               instances_lib.Instance("l_corner", heading=180.0, seed=6)]
+  p = params.make("self-tuning", **PARAMS)
+  for cfg in (_cfg("peg", instances, 0.3),
+              dataclasses.replace(_cfg("peg", instances, 0.25, trace_every=0), block=10)):
+    worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
+    runs = []
+    for parts in (1, 2):
+      runner = backend_c.Runner(cfg, segment=0.1, parts=parts, timing=True)
+      met, trace = runner.run(worlds, p, keys)
+      batches = runner.last_batch if parts > 1 else [runner.last_batch]
+      c_state = {f: np.concatenate([np.array(b.bind(f)) for b in batches])
+                 for f in ("time", "qpos", "qvel", "qfrc_constraint")}
+      runs.append((met, trace, runner.last_state, c_state, runner.timing.steps))
+    (m1, t1, s1, c1, n1), (m2, t2, s2, c2, n2) = runs
+    assert len(batches) == 2 and n1 == n2 == (300 if cfg.trace_every else 260)
+    assert set(m1) == set(m2)
+    for k in m1:
+      np.testing.assert_array_equal(m1[k], m2[k], err_msg=k)
+    if cfg.trace_every:
+      assert np.asarray(t1.x).shape[:2] == (30, 4) and m1["f_peak_true"][1] > 1.0
+      _assert_trees_equal(t1, t2, "trace")
+    _assert_trees_equal(s1, s2, "state")
+    _assert_trees_equal(c1, c2, "C state")
+  assert backend_c.part_bounds(5, 2) == [(0, 3), (3, 5)]
+  assert backend_c.part_bounds(1, 2) == [(0, 1)]
+  with pytest.raises(ValueError, match="parts"):
+    backend_c.Runner(cfg, parts=0)
