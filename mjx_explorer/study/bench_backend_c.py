@@ -9,7 +9,11 @@ For each batch size, on the same scene, the same mazes and the same initial stat
   (c) C-backend explorer: ``loop/backend_c.Runner`` (MuJoCo C ``mujoco.batch.Batch`` on
       ``--threads`` threads, the JAX controller and planner one jitted call per step);
   (d) bare MuJoCo C: ``Batch.step()`` once per control step with a constant command (the
-      gravity compensation), the same batch object as (c): the physics alone.
+      gravity compensation), the same batch object as (c): the physics alone;
+  (e) with ``--parts P`` (P > 1): the C-backend explorer pipelined in P parts
+      (``Runner(parts=P)``: P C batches, the JAX step of one part beside the C step of the
+      previous one), its C batches on ``--part-threads`` threads each; its metrics must
+      equal (c)'s bit for bit (the script checks it: ``check_parts``).
 
 Per control step of (c) the wall time splits into C physics (``Batch.step``), the JAX step
 (dispatch to result) and the host's copies; the JAX step's fixed call cost is measured
@@ -61,37 +65,40 @@ def cpu_name() -> str:
 
 
 class CExplorer:
-  """(c) and (d) on one batch: the C-backend runner, its C batch, the empty-call probe."""
+  """(c) and (d) on one batch: the C-backend runner, its C batch, the empty-call probe;
+  with ``parts`` > 1, (e): the runner pipelined in that many parts, one C batch each."""
 
-  def __init__(self, sc: benchmark.Scene, batch: int, nthread: int):
+  def __init__(self, sc: benchmark.Scene, batch: int, nthread: int, parts: int = 1):
     self.steps = sc.steps
     cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps,
                               backend="c")
-    self.runner = backend_c.Runner(cfg, segment=cfg.duration, nthread=nthread, timing=True)
+    self.runner = backend_c.Runner(cfg, segment=cfg.duration, nthread=nthread, timing=True,
+                                   parts=parts)
     self.worlds, state = sc.batch(batch)
     self.keys = state.key  # sc.batch's keys: the MJX rows start from the same noise
     self.params = sc.params
     self.n = robot_lib.get(sc.scene.robot).n_dof
     t0 = time.perf_counter()
-    self.c_batch = self.runner.batch(self.worlds)
+    self.c_batches = self.runner.batches(self.worlds)
     self.setup_s = time.perf_counter() - t0
-    self.ctrl0 = np.array(self.c_batch.bind("ctrl"))
-    self.qpos0 = np.array(self.c_batch.bind("qpos"))
+    self.c_batch = self.c_batches[0]  # the whole batch with one part: (d) steps it
+    self.ctrl0 = [np.array(b.bind("ctrl")) for b in self.c_batches]
+    self.qpos0 = [np.array(b.bind("qpos")) for b in self.c_batches]
 
   def reset(self) -> None:
     """Back to the initial state (outside the timed region)."""
-    b = self.c_batch
-    b.reset(stage=0)
-    b.bind("qpos")[:] = self.qpos0
-    b.bind("ctrl")[:] = self.ctrl0
-    b.forward()
+    for b, qpos0, ctrl0 in zip(self.c_batches, self.qpos0, self.ctrl0):
+      b.reset(stage=0)
+      b.bind("qpos")[:] = qpos0
+      b.bind("ctrl")[:] = ctrl0
+      b.forward()
 
   def explorer(self) -> tuple[float, float, backend_c.Timing, dict]:
     """(c) once: wall s, CPU s, the step's parts, the metrics."""
     self.reset()
     self.runner.timing = backend_c.Timing()
     c0, t0 = time.process_time(), time.perf_counter()
-    met, _ = self.runner.run(self.worlds, self.params, self.keys, c_batch=self.c_batch)
+    met, _ = self.runner.run(self.worlds, self.params, self.keys, c_batch=self.c_batches)
     return time.perf_counter() - t0, time.process_time() - c0, self.runner.timing, met
 
   def bare(self) -> tuple[float, float]:
@@ -105,7 +112,8 @@ class CExplorer:
 
   def empty_call_us(self, calls: int = 300) -> float:
     """The fixed cost of one jitted step call: the same arguments (the packed state donated
-    and returned, the C views converted) and a command out, nothing computed, us."""
+    and returned, the C views converted) and a command out, nothing computed, us (one part:
+    the whole batch)."""
     packer = self.runner._packer  # noqa: SLF001 (built by the first run)
     state = self.runner._init(self.runner.model, self.worlds, self.keys)  # noqa: SLF001
     bufs = packer.pack(state)
@@ -154,9 +162,23 @@ def _median_rate(times: Sequence[float], env_steps: int) -> float:
   return env_steps / statistics.median(times)
 
 
+def _step_us(timing: backend_c.Timing, wall: float) -> dict:
+  return {"physics": timing.physics / timing.steps * 1e6, "jax": timing.jax / timing.steps * 1e6,
+          "host": timing.host / timing.steps * 1e6,
+          "other": (wall - timing.physics - timing.jax - timing.host) / timing.steps * 1e6}
+
+
+def _same_metrics(a: dict, b: dict) -> bool:
+  """Whether two runs' metrics are equal bit for bit (NaN equal to NaN)."""
+  return set(a) == set(b) and all(
+      np.array_equal(np.asarray(a[k]), np.asarray(b[k]),
+                     equal_nan=np.asarray(a[k]).dtype.kind in "fc") for k in a)
+
+
 def bench_batch(sc: benchmark.Scene, win: benchmark.Scene | None, batch: int, repeats: int,
-                nthread: int) -> dict:
-  """(a)-(d) at one batch size, interleaved rounds after one warm-up each."""
+                nthread: int, parts: int = 1, part_threads: int | None = None) -> dict:
+  """(a)-(d) at one batch size, and (e) with ``parts`` > 1, interleaved rounds after one
+  warm-up each."""
   from mjx_explorer.study import bench_measure  # noqa: PLC0415
   worlds, state = sc.batch(batch)
   programs = [(benchmark.explorer_program(sc.cfg, sc.steps), (sc.model, worlds, sc.params, state))]
@@ -172,10 +194,14 @@ def bench_batch(sc: benchmark.Scene, win: benchmark.Scene | None, batch: int, re
   c.explorer()  # warm-up: compiles the step
   c_compile = time.perf_counter() - t0
   c.bare()
+  cp = None
+  if parts > 1:
+    cp = CExplorer(sc, batch, part_threads or nthread, parts=parts)
+    cp.explorer()  # warm-up: compiles the part's step
   env_steps = batch * sc.steps
-  times = {k: [] for k in ("mjx", "window", "c", "bare_c")}
+  times = {k: [] for k in ("mjx", "window", "c", "bare_c") + (("c_parts",) if cp else ())}
   cpu = {k: [] for k in times}
-  parts, met = [], None
+  parts_t, met, met_p, p_parts = [], None, None, []
   for _ in range(repeats):
     bench_measure.wait_idle()
     for key, e in zip(("mjx", "window"), compiled):
@@ -188,14 +214,19 @@ def bench_batch(sc: benchmark.Scene, win: benchmark.Scene | None, batch: int, re
     wall, cpu_s, timing, met = c.explorer()
     times["c"].append(wall)
     cpu["c"].append(cpu_s)
-    parts.append(timing)
+    parts_t.append(timing)
+    if cp is not None:
+      wall, cpu_s, timing, met_p = cp.explorer()
+      times["c_parts"].append(wall)
+      cpu["c_parts"].append(cpu_s)
+      p_parts.append(timing)
     wall, cpu_s = c.bare()
     times["bare_c"].append(wall)
     cpu["bare_c"].append(cpu_s)
   empty_us = c.empty_call_us()
-  steps_run = [p.steps for p in parts]
+  steps_run = [p.steps for p in parts_t]
   best = min(range(repeats), key=lambda r: times["c"][r])
-  p = parts[best]
+  p = parts_t[best]
   row = {"robot": sc.scene.robot, "wall_geom": sc.scene.wall_geom, "n_walls": sc.scene.n_walls,
          "batch": batch, "steps": sc.steps, "threads": nthread,
          "window": win.scene.window if win is not None else 0,
@@ -210,42 +241,73 @@ def bench_batch(sc: benchmark.Scene, win: benchmark.Scene | None, batch: int, re
                      "other": (times["c"][best] - p.physics - p.jax - p.host) / p.steps * 1e6,
                      "empty_call": empty_us},
          "check_mjx": check,
+         **({} if cp is None else {
+             "parts": parts, "part_threads": part_threads or nthread,
+             "step_us_parts": _step_us(p_parts[min(range(repeats),
+                                                   key=lambda r: times["c_parts"][r])],
+                                       min(times["c_parts"])),
+             "check_parts": {"identical": _same_metrics(met, met_p),
+                             "steps": [t.steps for t in p_parts]}}),
          "check_c": {"steps": steps_run, "done": int(np.sum(met["outcome"] != 2) +
                                                       np.sum(met["duration"] < sc.steps * sc.cfg.dt - 1e-9))}}
   if check["steps_min"] != sc.steps or check["done"] or row["check_c"]["done"] or \
       min(steps_run) != sc.steps:
     print(f"WARNING: not every instance ran every step live: {row['check_mjx']} {row['check_c']}",
           file=sys.stderr)
+  if cp is not None and not row["check_parts"]["identical"]:
+    print("WARNING: the pipelined run's metrics differ from the whole batch's", file=sys.stderr)
   return row
 
 
 def table(rows: Sequence[dict]) -> str:
-  """The markdown table of the rows and the per-step breakdown of (c)."""
+  """The markdown table of the rows and the per-step breakdown of (c) (and of (e), where the
+  rows have it)."""
+  piped = any("c_parts" in (r["rate"] or {}) for r in rows)
   lines = [
       "| walls | batch | steps | C threads | MJX explorer | MJX explorer, window K "
       "| C-backend explorer | bare MuJoCo C (Batch.step) | C backend / MJX explorer "
-      "| C backend / MJX window | C backend / MJX explorer (CPU time) | C backend / bare C |",
-      "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+      "| C backend / MJX window | C backend / MJX explorer (CPU time) | C backend / bare C |"
+      + (" C backend, pipelined parts | pipelined / MJX window | pipelined / C backend |"
+         if piped else ""),
+      "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+      + ("---:|---:|---:|" if piped else "")]
   for r in rows:
     rt, rc = r["rate"], r["rate_cpu"]
     win = (f"{bench_report.rate(rt['window'])} (K = {r['window']})" if rt["window"] else "-")
-    lines.append(
+    line = (
         f"| {r['n_walls']} {r['wall_geom']} | {r['batch']} | {r['steps']} | {r['threads']} "
         f"| {bench_report.rate(rt['mjx'])} | {win} | {bench_report.rate(rt['c'])} "
         f"| {bench_report.rate(rt['bare_c'])} | {rt['c'] / rt['mjx']:.2f} "
         f"| {'-' if not rt['window'] else format(rt['c'] / rt['window'], '.2f')} "
         f"| {rc['c'] / rc['mjx']:.2f} | {rt['c'] / rt['bare_c']:.2f} |")
+    if piped:
+      if rt.get("c_parts"):
+        same = "" if r["check_parts"]["identical"] else ", metrics DIFFER"
+        line += (f" {bench_report.rate(rt['c_parts'])} ({r['parts']} x {r['part_threads']} "
+                 f"threads{same}) | "
+                 f"{'-' if not rt['window'] else format(rt['c_parts'] / rt['window'], '.2f')} "
+                 f"| {rt['c_parts'] / rt['c']:.2f} |")
+      else:
+        line += " - | - | - |"
+    lines.append(line)
   lines += ["", "env-steps/s: median of the timed rounds (wall time). Time per control step "
-            "of the C-backend explorer (its fastest round), us, for the whole batch:", "",
+            "of the C-backend explorer (its fastest round), us, for the whole batch"
+            + ("; in the pipelined rows the JAX step is the dispatch plus the wait for the "
+               "result that the other part's C step did not hide, and the physics the C "
+               "steps of the parts" if piped else "") + ":", "",
             "| walls | batch | C physics (Batch.step) | JAX step (call to result) "
             "| of which the empty call | host copies | loop and checks | total "
             "| per env-step |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
   for r in rows:
-    s = r["step_us"]
-    total = s["physics"] + s["jax"] + s["host"] + s["other"]
-    lines.append(f"| {r['n_walls']} {r['wall_geom']} | {r['batch']} | {s['physics']:.0f} "
-                 f"| {s['jax']:.0f} | {s['empty_call']:.0f} | {s['host']:.0f} "
-                 f"| {s['other']:.0f} | {total:.0f} | {total / r['batch']:.2f} |")
+    breakdown = [(str(r["batch"]), r["step_us"])]
+    if "step_us_parts" in r:
+      breakdown.append((f"{r['batch']}, pipelined in {r['parts']}", r["step_us_parts"]))
+    for label, s in breakdown:
+      total = s["physics"] + s["jax"] + s["host"] + s["other"]
+      empty = f"{s['empty_call']:.0f}" if "empty_call" in s else "-"
+      lines.append(f"| {r['n_walls']} {r['wall_geom']} | {label} | {s['physics']:.0f} "
+                   f"| {s['jax']:.0f} | {empty} | {s['host']:.0f} "
+                   f"| {s['other']:.0f} | {total:.0f} | {total / r['batch']:.2f} |")
   return "\n".join(lines)
 
 
@@ -279,6 +341,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--window", type=int, default=16,
                  help="also time the MJX explorer with this wall window (0: don't)")
   p.add_argument("--threads", type=int, default=0, help="MuJoCo C threads (0: every core)")
+  p.add_argument("--parts", type=int, default=1,
+                 help="also time the C backend pipelined in this many parts (1: don't)")
+  p.add_argument("--part-threads", type=int, default=0,
+                 help="MuJoCo C threads of each part's batch (0: --threads)")
   p.add_argument("--wait-idle", type=float, default=0.0,
                  help="before each round wait up to this many s for other load to end")
   p.add_argument("--write", type=Path, default=None)
@@ -309,13 +375,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     # the window's model holds K slots whatever the scene holds: the same at 40 and 160
     win = make_scene(args, n_walls, window=args.window) if args.window else None
     for batch in args.batch:
-      r = bench_batch(sc, win, batch, args.repeats, args.threads)
+      r = bench_batch(sc, win, batch, args.repeats, args.threads, args.parts,
+                      args.part_threads or None)
       rows.append(r)
       rt = r["rate"]
       print(f"  walls {r['n_walls']}, batch {batch}: MJX {bench_report.rate(rt['mjx'])}, window "
             f"{bench_report.rate(rt['window']) if rt['window'] else '-'}, C backend "
             f"{bench_report.rate(rt['c'])} ({rt['c'] / rt['mjx']:.2f}x MJX), bare C "
-            f"{bench_report.rate(rt['bare_c'])}; per step us {r['step_us']}", flush=True)
+            f"{bench_report.rate(rt['bare_c'])}; per step us {r['step_us']}"
+            + (f"; pipelined in {args.parts}: {bench_report.rate(rt['c_parts'])}, identical "
+               f"{r['check_parts']['identical']}, per step us {r['step_us_parts']}"
+               if args.parts > 1 else ""), flush=True)
   body = table(rows)
   print()
   print(body)
