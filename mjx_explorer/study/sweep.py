@@ -278,6 +278,8 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
         bar.update(done, extra=note(c, done))
 
       met, _ = runner.run_batch(batch, on_segment=seg)
+      finished += batch.n_real
+      bar.update(finished, force=True, extra=note(c, finished))
       rows = [results_lib.row_cells(p, met, j) for j, p in enumerate(batch.real)]
       if len(rows[0]) != len(columns):  # rollout.metrics and metric_columns() disagree
         raise RuntimeError(f"a row has {len(rows[0])} cells, the header {len(columns)}")
@@ -286,9 +288,7 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
         if not csv_path.exists() or csv_path.stat().st_size == 0:
           text = results_lib.csv_line(columns) + text
         results_lib.append(csv_path, text)
-      finished += batch.n_real
       ran.append(c)
-      bar.update(finished, force=True, extra=note(c, finished))
       if on_chunk is not None:
         on_chunk(c)
   n_prog = runner.programs if runner is not None else 0
