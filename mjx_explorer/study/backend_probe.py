@@ -44,8 +44,8 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_explorer import compat
-from mjx_explorer.loop import backend_c, rollout
-from mjx_explorer.study import batches, configs, entry, runner, sweep
+from mjx_explorer.loop import backend_c, rollout, runner
+from mjx_explorer.study import batches, configs, entry, sweep
 from mjx_explorer.world import scene as scene_lib
 
 # ----------------------------------------------------------------------------- diverge
