@@ -204,7 +204,8 @@ class Packer:
     return jax.tree_util.tree_unflatten(self.treedef, leaves)
 
 
-def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer) -> Callable:
+def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer,
+            lockstep: bool = True) -> Callable:
   """``(worlds, params, bufs, fields) -> (bufs, command, row, all_done)``, jitted.
 
   One control step of the whole batch: ``rollout.control_step`` (vmapped) on an ``mjx.Data``
@@ -213,7 +214,9 @@ def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer) -> Cal
   ``rollout.State`` (with ``d = None``) packed by ``packer`` (donated); ``command``: (B,
   2 n_dof), the torque command (``ctrl``) then the joint friction (``qfrc_applied``);
   ``row``: the step's batched ``TraceRow`` if ``cfg.trace_every``, else None;
-  ``all_done``: () bool, every lane has its outcome after the step.
+  ``all_done``: () bool, every lane has its outcome after the step. ``lockstep`` False:
+  each lane reads its position history at its own index (per-lane gathers; the same
+  numbers, slower: the A/B of docs/bench/backend_c_step_ab.json).
   """
   ccfg = c_config(cfg)
   n = robot_lib.get(cfg.scene.robot).n_dof
@@ -236,7 +239,7 @@ def step_fn(cfg: rollout_lib.RolloutConfig, m: mjx.Model, packer: Packer) -> Cal
     # them (lockstep): the history's reads are dynamic slices, not per-lane gathers (the
     # same positions, bit for bit; about 70 us less per step at batch 64 on 2 cores).
     slot = state.planner.count[0] % state.planner.history.shape[1]
-    shared = rollout_lib.lockstep(ccfg, params, state.planner)
+    shared = rollout_lib.lockstep(ccfg, params, state.planner) if lockstep else None
     state, command, row = jax.vmap(
         one, in_axes=(0, rollout_lib.params_axes(params), 0, 0, None, None))(
             worlds, params, state, fields, slot, shared)
