@@ -273,8 +273,18 @@ class Timing:
   steps: int = 0
 
 
-PARTS = 1
-"""Default of ``Runner(parts=...)``: the batch is stepped whole (see ``Runner``)."""
+PIPELINE_MIN_BATCH = 128
+"""Smallest batch that ``Runner`` pipelines in two parts by default (``default_parts``).
+Measured on 2 cores (docs/bench/cpu_panda_backend_c_parts.json, two runs beside a niced
+1-core job): two parts ran 0.93x the whole batch at batch 64 (the JAX step costs about as
+much at 32 lanes as at 64: its cost is mostly fixed per call, and two parts pay it twice)
+and 1.08x and 1.25x at batch 256."""
+
+
+def default_parts(batch: int) -> int:
+  """Parts ``Runner`` pipelines a batch in when not told: 2 from ``PIPELINE_MIN_BATCH``
+  lanes on, else 1 (the results are the same either way)."""
+  return 2 if batch >= PIPELINE_MIN_BATCH else 1
 
 
 def part_bounds(batch: int, parts: int) -> list[tuple[int, int]]:
@@ -312,7 +322,8 @@ class Runner:
   ``nthread``: MuJoCo C threads of each C batch (None: ``$MJX_EXPLORER_C_THREADS`` or
   every CPU). ``timing``: time the parts of each step (``Timing``; costs a little).
 
-  ``parts`` (default ``PARTS``): split the batch into that many contiguous parts, each with
+  ``parts`` (default: ``default_parts`` of each run's batch): split the batch into that
+  many contiguous parts, each with
   its own C batch (``mujoco.batch.Batch``) and its own JAX state, and pipeline them: while
   the JAX step of part p runs (JAX dispatch is asynchronous; ``Batch.step`` releases the
   GIL), MuJoCo C steps part p - 1 (part P - 1 of the step before, for p = 0). Every part
@@ -338,8 +349,8 @@ class Runner:
     if nthread is None:
       nthread = int(os.environ.get("MJX_EXPLORER_C_THREADS", "0")) or os.cpu_count() or 1
     self.nthread = nthread
-    self.parts = PARTS if parts is None else int(parts)
-    if self.parts < 1:
+    self.parts = None if parts is None else int(parts)
+    if self.parts is not None and self.parts < 1:
       raise ValueError(f"backend 'c': parts must be >= 1 (got {self.parts})")
     self._init = init_fn(cfg)
     self._packer: Packer | None = None
@@ -364,10 +375,15 @@ class Runner:
     b.forward()
     return b
 
+  def parts_for(self, batch: int) -> int:
+    """The parts a batch of ``batch`` lanes runs in (``parts``, or ``default_parts``)."""
+    return default_parts(batch) if self.parts is None else self.parts
+
   def batches(self, worlds: scene_lib.World) -> list[mujoco.batch.Batch]:
     """``batch`` of each part's lanes (``part_bounds``): what ``run`` steps."""
     n = np.shape(worlds.qpos0)[0]
-    return [self.batch(_lanes(worlds, lo, hi)) for lo, hi in part_bounds(n, self.parts)]
+    return [self.batch(_lanes(worlds, lo, hi))
+            for lo, hi in part_bounds(n, self.parts_for(n))]
 
   def run(self, worlds: scene_lib.World, params: params_lib.Params, keys: jax.Array,
           progress: bool | str = False, on_segment: Callable[[int], None] | None = None,
@@ -375,8 +391,8 @@ class Runner:
           c_batch: Any = None) -> tuple[dict, Any]:
     """Runs a batch to the end, as ``loop.runner.Runner.run``: (metrics, trace or None).
 
-    ``c_batch``: the C batches to run, one per part, from ``batches(worlds)`` (or, with one
-    part, the batch of ``batch(worlds)``); default: fresh ones.
+    ``c_batch``: the C batches to run, one per part, from ``batches(worlds)``, or one batch
+    from ``batch(worlds)`` (run whole); default: fresh ones (``batches``).
     """
     from mjx_explorer import progress as progress_lib  # noqa: PLC0415
     reason = refusal(self.cfg, observe)
@@ -384,13 +400,14 @@ class Runner:
       raise ValueError(reason)
     cfg, n = self.cfg, self.n_dof
     batch = keys.shape[0]
-    bounds = part_bounds(batch, self.parts)
     if c_batch is None:
       c_batches = self.batches(worlds)
     else:
       c_batches = [c_batch] if isinstance(c_batch, mujoco.batch.Batch) else list(c_batch)
-    if len(c_batches) != len(bounds):
-      raise ValueError(f"backend 'c': {len(c_batches)} C batches for {len(bounds)} parts")
+    bounds = part_bounds(batch, len(c_batches))
+    if [b.nsim for b in c_batches] != [hi - lo for lo, hi in bounds]:
+      raise ValueError(f"backend 'c': C batches of {[b.nsim for b in c_batches]} instances "
+                       f"for parts {[hi - lo for lo, hi in bounds]} of {batch} lanes")
     state = self._init(self.model, worlds, keys)  # the whole batch's: the same in any split
     if self._step is None:
       self._packer = Packer(state)
