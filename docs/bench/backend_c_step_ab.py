@@ -8,7 +8,10 @@ capsule wall slots, the 8 mazes, self-tuning, f_abort 1e6, 300 control steps per
     two give the same metrics and final state bit for bit;
   - the JAX step (dispatch to result) at batch 16, 32 and 64: how much of it is fixed per
     call, which decides whether pipelining in two parts (``Runner(parts=2)``: two JAX calls
-    per control step) can pay.
+    per control step) can pay;
+  - the wrapper alone at batch 64 (``rollout.control_step`` replaced by the identity: the
+    state's unpacking and packing and the ``mjx.Data`` assembled from the C fields);
+  - XLA's cost model (bytes accessed per step) of the two history variants.
 
 After one full run of each case (the identity check), the jitted step alone is called
 ``--calls`` times back to back per round on the C fields (no C step between: the call's own
@@ -33,6 +36,7 @@ import jax
 import numpy as np
 
 from mjx_explorer.loop import backend_c
+from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import bench_backend_c as bb
 from mjx_explorer.study import bench_report
 
@@ -79,13 +83,37 @@ def main(argv=None) -> int:
     _reset(batches, worlds)
     met, _ = r.run(worlds, sc.params, keys, c_batch=batches)
     results[name] = (met, jax.tree_util.tree_leaves(r.last_state))
+  # The wrapper alone: the same step with rollout.control_step replaced by the identity
+  # (unpack the state, assemble mjx.Data from the C fields, pack; no controller).
+  r, worlds, keys, batches, _ = cases["lockstep, batch 64"]
+  real = rollout_lib.control_step
+  rollout_lib.control_step = lambda ccfg, m, world, params, state, slot=None, shared=None: (
+      state, None)
+  try:
+    wrapper = backend_c.step_fn(r.cfg, r.model, r._packer)  # noqa: SLF001
+    views = {f: batches[0].bind(f) for f in backend_c.FIELDS + ("time",)}
+    bufs = r._packer.pack(r._init(r.model, worlds, keys))  # noqa: SLF001
+    np.asarray(wrapper(worlds, sc.params, bufs, views)[1])  # traced and compiled here
+  finally:
+    rollout_lib.control_step = real
+  cases["wrapper only (control_step -> identity), batch 64"] = (r, worlds, keys, batches, True)
+  # XLA's cost model of the two history variants (bytes accessed per step, whole batch).
+  cost = {}
+  for name in ("lockstep, batch 64", "per-lane history reads, batch 64"):
+    r, worlds, keys, batches, _ = cases[name]
+    views = {f: batches[0].bind(f) for f in backend_c.FIELDS + ("time",)}
+    bufs = r._packer.pack(r._init(r.model, worlds, keys))  # noqa: SLF001
+    ca = r._step.lower(worlds, sc.params, bufs, views).compile().cost_analysis()  # noqa: SLF001
+    ca = ca[0] if isinstance(ca, list) else ca
+    cost[name] = {k: float(ca[k]) for k in ("bytes accessed", "flops") if k in ca}
   # The JAX step alone, called back to back on the C fields after the run (no C step in
   # between: the call's own time), wall and process CPU time per call.
   probes = {}
   for name, (r, worlds, keys, batches, _) in cases.items():
     views = {f: batches[0].bind(f) for f in backend_c.FIELDS + ("time",)}
     bufs = r._packer.pack(r._init(r.model, worlds, keys))  # noqa: SLF001
-    probes[name] = [r._step, worlds, views, bufs]  # noqa: SLF001
+    step = wrapper if name.startswith("wrapper") else r._step  # noqa: SLF001
+    probes[name] = [step, worlds, views, bufs]
   out = {k: {"wall_us": [], "cpu_us": []} for k in cases}
   for rnd in range(args.rounds + 1):  # round 0: warm-up
     loads.append(os.getloadavg()[0])
@@ -100,6 +128,7 @@ def main(argv=None) -> int:
       if rnd:
         out[name]["wall_us"].append(wall / args.calls * 1e6)
         out[name]["cpu_us"].append(cpu / args.calls * 1e6)
+  print("XLA cost model:", cost)
   (m1, s1), (m0, s0) = results["lockstep, batch 64"], results["per-lane history reads, batch 64"]
   identical = set(m1) == set(m0) and all(_same(m1[k], m0[k]) for k in m1) and \
       len(s1) == len(s0) and all(_same(a, b) for a, b in zip(s1, s0))
@@ -117,6 +146,7 @@ def main(argv=None) -> int:
         "environment": env, "command": command, "steps": args.steps, "threads": args.threads,
         "calls": args.calls,
         "loadavg_1min_before_rounds": loads, "identical": identical, "summary": summary,
+        "xla_cost": cost,
         "raw": out}, indent=1) + "\n")
     print(f"wrote {args.json}")
   return 0

@@ -275,10 +275,10 @@ class Timing:
 
 PIPELINE_MIN_BATCH = 128
 """Smallest batch that ``Runner`` pipelines in two parts by default (``default_parts``).
-Measured on 2 cores (docs/bench/cpu_panda_backend_c_parts.json, two runs beside a niced
-1-core job): two parts ran 0.93x the whole batch at batch 64 (the JAX step costs about as
-much at 32 lanes as at 64: its cost is mostly fixed per call, and two parts pay it twice)
-and 1.08x and 1.25x at batch 256."""
+Measured on 2 cores beside a niced 1-core job (docs/bench/cpu_panda_backend_c_parts.json
+and _parts_run1.json): two parts ran 0.93x the whole batch at batch 64 in both runs (the
+JAX step alone costs 281 us at 32 lanes and 371 us at 64, docs/bench/backend_c_step_ab.json:
+mostly fixed per call, and two parts pay it twice) and 1.25x and 1.08x at batch 256."""
 
 
 def default_parts(batch: int) -> int:
