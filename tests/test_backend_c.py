@@ -382,6 +382,6 @@ def test_pipelined_parts_give_the_whole_batch_results_bit_for_bit():
     _assert_trees_equal(c1, c2, "C state")
   assert backend_c.part_bounds(5, 2) == [(0, 3), (3, 5)]
   assert backend_c.part_bounds(1, 2) == [(0, 1)]
-  assert [backend_c.default_parts(b) for b in (4, 64, 256)] == [1, 1, 2]
+  assert [backend_c.default_parts(b) for b in (4, 64, 128, 256)] == [1, 1, 1, 2]
   with pytest.raises(ValueError, match="parts"):
     backend_c.Runner(cfg, parts=0)

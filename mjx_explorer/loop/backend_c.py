@@ -28,7 +28,9 @@ What is computed where, per 1 ms control step of a batch of B instances:
   friction (``qfrc_applied``), and the controller state (planner, filter, delay line,
   energy tank, metrics) that stays on the JAX side.
 - **Host** (Python): float64 C views -> JAX and back, once per step; the "all done?" test
-  every ``RolloutConfig.block`` steps; progress per segment.
+  every ``RolloutConfig.block`` steps; progress per segment. From ``PIPELINE_MIN_BATCH``
+  lanes on (``Runner(parts=...)``), the batch runs as two halves, each with its own C batch
+  and JAX state, the JAX step of one half beside the C step of the other (the same results).
 
 Every observable of the MJX rollout is there (the force estimate from joint torques with
 noise, bias, low-pass and delay; joint friction; metrics and outcomes; the energy ledger;
@@ -273,12 +275,14 @@ class Timing:
   steps: int = 0
 
 
-PIPELINE_MIN_BATCH = 128
+PIPELINE_MIN_BATCH = 256
 """Smallest batch that ``Runner`` pipelines in two parts by default (``default_parts``).
-Measured on 2 cores beside a niced 1-core job (docs/bench/cpu_panda_backend_c_parts.json
-and _parts_run1.json): two parts ran 0.93x the whole batch at batch 64 in both runs (the
-JAX step alone costs 281 us at 32 lanes and 371 us at 64, docs/bench/backend_c_step_ab.json:
-mostly fixed per call, and two parts pay it twice) and 1.25x and 1.08x at batch 256."""
+Measured on 2 cores beside other load (docs/BENCHMARKS.md "C physics backend"): two parts
+ran 0.93x the whole batch at batch 64 in both benchmark runs (docs/bench/
+cpu_panda_backend_c_parts.json and _parts_run1.json; the JAX step alone costs 281 us at 32
+lanes and 371 us at 64, docs/bench/backend_c_step_ab.json: mostly fixed per call, and two
+parts pay it twice) and 1.25x and 1.08x at batch 256; in docs/bench/
+backend_c_parts_sizes.json (load 4.5) the median round was 0.93x at 128 and 1.26x at 256."""
 
 
 def default_parts(batch: int) -> int:
