@@ -95,7 +95,11 @@ for job in "$@"; do
     tune_es) cli tune examples/tune_gpu_es.toml --out "$OUT/tune_es" ;;
     # Issue 28: the estimators at one budget (docs/TUNING.md), written into $OUT as it goes
     # (runs.csv.gz after each run); a run cut by the limit still gets its held-out evaluation.
-    # Estimator "es" needs evosax in .whl: pip download evosax flax (and their dependencies).
+    # Estimator "es" needs evosax and what its import of flax loads, beyond the GPU image's jax,
+    # optax and chex (listed from `python -X importtime -c "import evosax"`; not yet tried on
+    # the device): the pip download above with evosax==0.3.2 flax==0.12.8 msgpack rich pygments
+    # markdown-it-py mdurl pyyaml cloudpickle zstandard filelock flatbuffers dotmap treescope
+    # (9 MB more).
     tune_compare) timeout "${TUNE_COMPARE_LIMIT:-480}" python3 scripts/tune_compare.py run \
                examples/tune_compare_gpu.toml --seeds ${TUNE_COMPARE_SEEDS:-0 1 2} \
                --methods ${TUNE_COMPARE_METHODS:-grad zeroth blend es} --budget 12 \
