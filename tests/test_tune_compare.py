@@ -142,3 +142,21 @@ def test_render_prints_the_tables_of_the_committed_comparison(capsys):
   runs = table_inputs.read_csv(root / "runs.csv.gz")
   held = table_inputs.read_csv(root / "heldout.csv.gz")
   assert tc.compare_table(runs, held) in out and "| paper's values |" in out
+
+
+def test_a_compare_runs_report_says_it_was_not_evaluated_instead_of_a_table_of_nan(base):
+  nan = {"objective": np.nan, "success": np.nan, "f_avg": np.nan, "ct_success": np.nan,
+         "ed": np.nan, "n": 4, "n_nonfinite": 0}
+  ok = dict(nan, objective=12.5, success=1.0, f_avg=2.0, ct_success=5.0, ed=0.2)
+  p = {k: 1.0 for k in NAMES}
+  assert tc._NoEvaluation.evaluates is False and tune.Tuner.evaluates is True
+
+  def result(summary, evaluated):
+    ev = {s: {"initial": summary, "tuned": summary} for s in ("heldout", "train")}
+    return tune.TuneResult([], p, p, ev, 0, 1.0, evaluated)
+
+  skipped = tune.report(base, result(nan, False))
+  assert "Not evaluated in this run" in skipped and "| held-out |" not in skipped
+  assert "nan" not in skipped.lower()
+  done = tune.report(base, result(ok, True))
+  assert "Evaluated with the exact planner:" in done and "| held-out | tuned | 4 | 12.500 |" in done

@@ -267,6 +267,10 @@ def _repeat(tree: Any, m: int) -> Any:
 class Tuner:
   """The compiled programs and instances of one config; ``estimate(u, it)`` and ``evaluate``."""
 
+  evaluates = True
+  """Whether ``evaluate`` runs the instances (a ``tune_compare`` tuner's returns NaN: every
+  method's result is evaluated together afterwards)."""
+
   def __init__(self, config: TuneConfig, n_walls: int = 0):
     """``n_walls``: the least number of wall slots (runs of several configs then share
     their compiled programs); the scene has a multiple of 8 slots that fits every maze."""
@@ -448,6 +452,7 @@ class TuneResult:
   evaluation: dict[str, dict[str, dict[str, float]]]  # set -> "initial"/"tuned" -> summary
   n_bad: int
   wall_s: float
+  evaluated: bool = True  # False: the tuner skipped the evaluation (``Tuner.evaluates``)
 
 
 def make_optimizer(config: TuneConfig) -> optax.GradientTransformation:
@@ -513,11 +518,13 @@ def run(config: TuneConfig, out: str | Path | None = None, quiet: bool = True,
   mets = tuner.evaluate(sets)
   evaluation = {s: {"initial": summarize(mets[2 * i]), "tuned": summarize(mets[2 * i + 1])}
                 for i, s in enumerate(names)}
-  result = TuneResult(history, initial, tuned, evaluation, n_bad, time.perf_counter() - t0)
+  result = TuneResult(history, initial, tuned, evaluation, n_bad, time.perf_counter() - t0,
+                      tuner.evaluates)
   written = write(config, result, Path(out or config.out))
   h = evaluation["heldout"]
-  log(f"tune: held-out objective {h['initial']['objective']:.4g} (initial) -> "
-      f"{h['tuned']['objective']:.4g} (tuned); wrote {', '.join(str(w) for w in written)}")
+  log((f"tune: held-out objective {h['initial']['objective']:.4g} (initial) -> "
+       f"{h['tuned']['objective']:.4g} (tuned); " if result.evaluated else "tune: ")
+      + f"wrote {', '.join(str(w) for w in written)}")
   return result
 
 
@@ -567,10 +574,13 @@ def report(config: TuneConfig, result: TuneResult) -> str:
            f"{config.duration:g} s; {result.wall_s:.0f} s wall time.", "",
            f"Objective per instance: J = F_avg + {o.w_ct:g} CT / (L / {V_REF:g} m/s) + "
            f"{o.w_ed:g} ED / L + {o.penalty:g} (1 - success) (CT = horizon without success). "
-           "Evaluated with the exact planner:", "",
-           "| set | parameters | instances | objective | success | F_avg (N) | CT of successes "
-           "(s) | ED (m) |", "|---|---|---|---|---|---|---|---|"]
-  for s, label in (("heldout", "held-out"), ("train", "training")):
+           + ("Evaluated with the exact planner:" if result.evaluated else
+              "Not evaluated in this run: `scripts/tune_compare.py` evaluates every method's "
+              "result together on the held-out mazes (its heldout.csv.gz)."), ""]
+  if result.evaluated:
+    lines += ["| set | parameters | instances | objective | success | F_avg (N) | CT of "
+              "successes (s) | ED (m) |", "|---|---|---|---|---|---|---|---|"]
+  for s, label in (("heldout", "held-out"), ("train", "training")) if result.evaluated else ():
     for k, name in (("initial", "initial (paper)"), ("tuned", "tuned")):
       e = result.evaluation[s][k]
       lines.append(f"| {label} | {name} | {e['n']} | {e['objective']:.3f} | {e['success']:.2f} "

@@ -70,6 +70,8 @@ def iterations_for(config: tune.TuneConfig, budget: int) -> int:
 class _NoEvaluation(tune.Tuner):
   """A tuner whose before/after evaluation is skipped (``compare`` evaluates all at once)."""
 
+  evaluates = False
+
   def evaluate(self, sets):
     return [{k: np.full(len(s), np.nan) for k in ("objective", "success", "f_avg", "ct", "ed")}
             for s, _ in sets]
