@@ -106,3 +106,8 @@ def test_documents_table_counts_changes_and_says_when_one_shift_stands_in(tmp_pa
   assert "**FAIL** on the maximum of ct" in weq.runs_table(
       tmp_path, {"data": data(["full", "window", "shift-"])})
   assert "**PASS**" in weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})
+
+
+def test_documents_table_names_what_its_data_lacks(tmp_path):
+  with pytest.raises(ValueError, match="give full=, window= and shift"):
+    weq.runs_table(tmp_path, {"name": "t", "data": "full=a.csv, window=b.csv"})

@@ -299,8 +299,12 @@ def runs_table(root: Path, meta) -> str:
   and no shift changes, for the window and for each shift, and the fraction over the
   tolerance: the maximum of a heavy tail over thousands of instances is one instance."""
   from mjx_explorer.study import table_inputs  # noqa: PLC0415
-  tables = {label: _read_any(path) for label, path in table_inputs.labelled(root, meta)}
-  shifts = [s for s in ("shift+", "shift-") if s in tables]
+  paths = dict(table_inputs.labelled(root, meta))
+  shifts = [s for s in ("shift+", "shift-") if s in paths]
+  if "full" not in paths or "window" not in paths or not shifts:
+    raise ValueError(f"{meta.get('name', 'window-equivalence')}: data: give full=, window= and "
+                     "shift+= or shift-= (results.csv or .csv.gz)")
+  tables = {label: _read_any(path) for label, path in paths.items()}
   stand_in = len(shifts) == 1
   if stand_in:
     tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
@@ -329,10 +333,12 @@ def runs_table(root: Path, meta) -> str:
       cells.append(f"{np.mean(d > tol):.1%}".replace("%", " %"))
     lines.append(f"| {m} | {tol:g} | " + " | ".join(cells) + " |")
   verdict = "PASS" if passed(cmp) else "FAIL"
-  fails = [m for m in TOLERANCE if not within(cmp, m)]
+  fails = ([f"{cmp['overflow']} overflows"] if cmp["overflow"] else []) + (
+      ["the outcomes changed"] if len(cmp["window_differs"]) > min(cmp["shift_counts"]) else []) + (
+      [f"the maximum of {m}" for m in TOLERANCE if not within(cmp, m)])
   lines += ["", f"Over {int(done.sum())} instances every run completes and no shift changes. "
             f"The criterion (module docstring of `study.equivalence`): **{verdict}**"
-            + (f" on the maximum of {', '.join(fails)}" if fails else "")
+            + (f" on {', '.join(fails)}" if fails else "")
             + (f", with {shifts[0]} standing in for both shifts ({meta.get('missing', 'the other is missing')})"
                if stand_in else "") + "."]
   return "\n".join(lines)
