@@ -385,3 +385,28 @@ def test_pipelined_parts_give_the_whole_batch_results_bit_for_bit():
   assert [backend_c.default_parts(b) for b in (4, 64, 128, 256)] == [1, 1, 1, 2]
   with pytest.raises(ValueError, match="parts"):
     backend_c.Runner(cfg, parts=0)
+
+
+def test_reset_to_start_puts_a_stepped_batch_back_where_a_fresh_one_starts():
+  """``backend_c.reset_to_start`` (what ``Runner.batch`` and the benchmarks' rounds use):
+  after steps under a torque, the positions, velocities, controls and derived fields equal
+  a fresh batch's; and a rerun on the reset batch gives the first run's metrics exactly."""
+  instances = [instances_lib.Instance("l_corner", seed=3),
+               instances_lib.Instance("l_corner", heading=-90.0, seed=4)]
+  cfg = _cfg("peg", instances, 0.1, trace_every=0)
+  worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
+  runner = backend_c.Runner(cfg, segment=0.1, parts=1)
+  fields = ("time", "qpos", "qvel", "ctrl", "site_xpos", "qfrc_bias")
+  fresh = runner.batch(worlds)
+  start = {f: np.array(fresh.bind(f)) for f in fields}
+  assert np.any(start["qpos"] != 0.0) and np.any(start["site_xpos"] != 0.0)
+  p = params.make("self-tuning", **PARAMS)
+  met, _ = runner.run(worlds, p, keys, c_batch=fresh)
+  assert not np.array_equal(np.array(fresh.bind("qpos")), start["qpos"])  # it moved
+  fresh.bind("ctrl")[:] = 3.0
+  backend_c.reset_to_start(fresh, worlds.qpos0, worlds.ctrl0)
+  for f in fields:
+    np.testing.assert_array_equal(np.array(fresh.bind(f)), start[f], err_msg=f)
+  again, _ = runner.run(worlds, p, keys, c_batch=fresh)
+  for k in met:
+    np.testing.assert_array_equal(np.asarray(again[k]), np.asarray(met[k]), err_msg=k)

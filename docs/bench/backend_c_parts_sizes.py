@@ -36,12 +36,7 @@ SETUPS = ((1, 2), (1, 1), (2, 1), (2, 2))
 def _reset(batches, worlds) -> None:
   n = np.shape(worlds.qpos0)[0]
   for b, (lo, hi) in zip(batches, backend_c.part_bounds(n, len(batches))):
-    b.reset(stage=0)
-    b.bind("qpos")[:] = np.asarray(worlds.qpos0[lo:hi], np.float64)
-    b.bind("ctrl")[:] = 0.0
-    ctrl0 = np.asarray(worlds.ctrl0[lo:hi], np.float64)
-    b.bind("ctrl")[:, :ctrl0.shape[1]] = ctrl0
-    b.forward()
+    backend_c.reset_to_start(b, worlds.qpos0[lo:hi], worlds.ctrl0[lo:hi])
 
 
 def main(argv=None) -> int:

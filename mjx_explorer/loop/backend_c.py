@@ -303,6 +303,16 @@ def _lanes(tree: Any, lo: int, hi: int) -> Any:
   return jax.tree_util.tree_map(lambda x: x[lo:hi], tree)
 
 
+def reset_to_start(b: mujoco.batch.Batch, qpos0: Any, ctrl0: Any) -> None:
+  """``b`` back at its lanes' initial states: reset (ctrl zeroed), ``qpos0`` (B, nq) and
+  ``ctrl0`` (B, <= nu) written, and a forward run (the derived fields of that state)."""
+  b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+  ctrl0 = np.asarray(ctrl0, np.float64)
+  b.bind("qpos")[:] = np.asarray(qpos0, np.float64)
+  b.bind("ctrl")[:, :ctrl0.shape[1]] = ctrl0
+  b.forward()
+
+
 @dataclasses.dataclass
 class _Part:
   """One pipelined part of a batch: its C batch and views, its lanes' worlds and params,
@@ -372,11 +382,7 @@ class Runner:
     models = c_models(self.cfg.scene, worlds)
     b = mujoco.batch.Batch(models[0], len(models), nthread=self.nthread, persistent=True)
     b.set_models(models)
-    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-    qpos0, ctrl0 = np.asarray(worlds.qpos0, np.float64), np.asarray(worlds.ctrl0, np.float64)
-    b.bind("qpos")[:] = qpos0
-    b.bind("ctrl")[:, :ctrl0.shape[1]] = ctrl0
-    b.forward()
+    reset_to_start(b, worlds.qpos0, worlds.ctrl0)
     return b
 
   def parts_for(self, batch: int) -> int:

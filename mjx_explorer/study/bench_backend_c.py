@@ -88,10 +88,7 @@ class CExplorer:
   def reset(self) -> None:
     """Back to the initial state (outside the timed region)."""
     for b, qpos0, ctrl0 in zip(self.c_batches, self.qpos0, self.ctrl0):
-      b.reset(stage=0)
-      b.bind("qpos")[:] = qpos0
-      b.bind("ctrl")[:] = ctrl0
-      b.forward()
+      backend_c.reset_to_start(b, qpos0, ctrl0)
 
   def explorer(self) -> tuple[float, float, backend_c.Timing, dict]:
     """(c) once: wall s, CPU s, the step's parts, the metrics."""
