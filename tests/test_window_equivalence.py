@@ -106,6 +106,13 @@ def test_documents_table_counts_changes_and_says_when_one_shift_stands_in(tmp_pa
   assert "**FAIL** on the maximum of ct" in weq.runs_table(
       tmp_path, {"data": data(["full", "window", "shift-"])})
   assert "**PASS**" in weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})
+  # Committed data is gzipped: results.read_table reads a .csv.gz as its .csv.
+  import gzip
+  for name in runs:
+    (tmp_path / f"{name}.csv.gz").write_bytes(gzip.compress((tmp_path / f"{name}.csv").read_bytes()))
+  gz = ", ".join(f"{n}={n}.csv.gz" for n in ["full", "window", "shift-"])
+  assert weq.runs_table(tmp_path, {"data": gz}) == weq.runs_table(
+      tmp_path, {"data": data(["full", "window", "shift-"])})
 
 
 def test_documents_table_names_what_its_data_lacks(tmp_path):

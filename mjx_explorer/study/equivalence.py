@@ -273,18 +273,6 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 # ------------------------------------------------------------------ the documents' table
 
 
-def _read_any(path: Path) -> dict:
-  """``results.read_table`` of a results.csv or its gzip (committed data)."""
-  if path.suffix != ".gz":
-    return results.read_table(path)
-  import gzip  # noqa: PLC0415
-  import tempfile  # noqa: PLC0415
-  with tempfile.TemporaryDirectory() as tmp:
-    plain = Path(tmp) / "results.csv"
-    plain.write_bytes(gzip.decompress(path.read_bytes()))
-    return results.read_table(plain)
-
-
 QUANTILES = (50, 90, 99, 100)
 """The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
 
@@ -304,7 +292,7 @@ def runs_table(root: Path, meta) -> str:
   if "full" not in paths or "window" not in paths or not shifts:
     raise ValueError(f"{meta.get('name', 'window-equivalence')}: data: give full=, window= and "
                      "shift+= or shift-= (results.csv or .csv.gz)")
-  tables = {label: _read_any(path) for label, path in paths.items()}
+  tables = {label: results.read_table(path) for label, path in paths.items()}
   stand_in = len(shifts) == 1
   if stand_in:
     tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]

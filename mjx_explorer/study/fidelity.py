@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from mjx_explorer.study import calibrate as calibrate_lib
+from mjx_explorer.study import results as results_lib
 from mjx_explorer.study import table_inputs
 from mjx_explorer.study import stats
 
@@ -134,23 +135,13 @@ def effects_kind(root: Path, meta: Mapping) -> str:
   return history_effects(history, names, bounds)
 
 
-def results_table(path: Path):
-  """A results.csv (or .csv.gz) as ``results.read_table`` reads it (columns of arrays)."""
-  import tempfile  # noqa: PLC0415
-  from mjx_explorer.study import results as results_lib  # noqa: PLC0415
-  with tempfile.TemporaryDirectory() as tmp:
-    plain = Path(tmp) / "results.csv"
-    plain.write_bytes(table_inputs.read_bytes(path))
-    return results_lib.read_table(plain)
-
-
 def sweep_effects(root: Path, meta: Mapping) -> str:
   """The main-effect table (``study.effects``) of a randomised sweep's results (.csv or
   .csv.gz) under the sweep config that drew them."""
   from mjx_explorer.study import effects  # noqa: PLC0415
   from mjx_explorer.study import configs  # noqa: PLC0415
   config = configs.load_sweep(root / meta["config"])
-  rows = results_table(table_inputs.paths(root, meta)[0])
+  rows = results_lib.read_table(table_inputs.paths(root, meta)[0])
   return effects.markdown(rows, effects.table(rows, effects.factors(config))).rstrip("\n")
 
 
@@ -161,7 +152,7 @@ def validation_table(root: Path, meta: Mapping) -> str:
   from mjx_explorer.study import validation  # noqa: PLC0415
   lines = list(validation.HEADER)
   for label, path in table_inputs.labelled(root, meta):
-    lines += validation.rows_of(label, results_table(path))
+    lines += validation.rows_of(label, results_lib.read_table(path))
   return "\n".join(lines)
 
 
@@ -169,7 +160,8 @@ def clutter_table(root: Path, meta: Mapping) -> str:
   """H12's table (``study.clutter``): per scene, maze and profile, from the clutter sweeps'
   results (.csv or .csv.gz), one labelled block of rows per ``label=path`` of ``meta["data"]``."""
   from mjx_explorer.study import clutter  # noqa: PLC0415
-  tables = [(label, results_table(path)) for label, path in table_inputs.labelled(root, meta)]
+  tables = [(label, results_lib.read_table(path))
+            for label, path in table_inputs.labelled(root, meta)]
   contact = all(clutter.has_contact(t) for _, t in tables)  # H14's columns where all hold them
   lines = clutter.header(tables[0][1], contact)
   for label, t in tables:

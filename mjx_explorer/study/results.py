@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import functools
+import gzip
 import io
 import json
 from pathlib import Path
@@ -126,9 +127,11 @@ def write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) 
 
 
 def read_table(path: Path) -> dict[str, np.ndarray]:
-  """A results or history CSV as typed columns: numbers as float64 ('' as NaN), text as str."""
-  with open(path, newline="", encoding="utf-8") as f:
-    rows = list(csv.reader(f))
+  """A results or history CSV, or its gzip (``.gz``: committed data), as typed columns:
+  numbers as float64 ('' as NaN), text as str."""
+  raw = Path(path).read_bytes()
+  text = (gzip.decompress(raw) if Path(path).suffix == ".gz" else raw).decode("utf-8")
+  rows = list(csv.reader(io.StringIO(text, newline="")))
   out = {}
   for j, name in enumerate(rows[0]):
     cells = [r[j] for r in rows[1:]]
