@@ -233,10 +233,7 @@ def bench_batch(sc: benchmark.Scene, win: benchmark.Scene | None, batch: int, re
          "c_setup_s": c.setup_s, "times_s": times, "cpu_s": cpu,
          "rate": {k: (_median_rate(v, env_steps) if v else None) for k, v in times.items()},
          "rate_cpu": {k: (_median_rate(v, env_steps) if v else None) for k, v in cpu.items()},
-         "step_us": {"physics": p.physics / p.steps * 1e6, "jax": p.jax / p.steps * 1e6,
-                     "host": p.host / p.steps * 1e6,
-                     "other": (times["c"][best] - p.physics - p.jax - p.host) / p.steps * 1e6,
-                     "empty_call": empty_us},
+         "step_us": {**_step_us(p, times["c"][best]), "empty_call": empty_us},
          "check_mjx": check,
          **({} if cp is None else {
              "parts": parts, "part_threads": part_threads or nthread,
