@@ -29,7 +29,7 @@ for job in "$@"; do
              --window "${BENCH_WINDOW:-16}" --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)" \
              --json "$OUT/bench.json" && cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     bench_sizes) python3 scripts/benchmark.py --robot panda --batch "" --steps 500 \
-             --repeats 2 --wall-geom capsule --window "${BENCH_WINDOW:-16}" --maze-sizes 10,40,160,640 \
+             --repeats 2 --wall-geom capsule --window "${BENCH_WINDOW:-16}" --maze-sizes "${SIZES:-10,40,160,640}" \
              --size-batch "${SIZE_BATCH:-4096}" --write docs/BENCHMARKS.md \
              --label "GPU (1x $GPU_NAME)" --json "$OUT/bench_sizes.json" &&
              cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;

@@ -128,3 +128,14 @@ def test_every_bench_section_has_its_json_or_says_it_has_none():
     after = text.split(f"<!-- /bench:{key} -->\n", 1)[1].lstrip("\n")
     assert after.startswith("raw data not committed: "), \
         f"{doc}: section {key!r} has neither a committed --json (docs/tables meta) nor the label"
+
+
+def test_job_log_rows_are_the_logs_timing_lines(tmp_path):
+  (tmp_path / "call.log").write_text("GPU\n== sweep: rc 0 in 210 s\nsize 13 walls\n== bench_sizes: rc 124 in 375 s\n")
+  meta = {"name": "t", "data": "call.log"}
+  both = doc_tables.bench_job_log(tmp_path, meta)
+  assert "| sweep | 0 | 210 |" in both and "| bench_sizes | 124 | 375 |" in both
+  assert "bench_sizes" not in doc_tables.bench_job_log(tmp_path, {**meta, "jobs": ["sweep"]})
+  (tmp_path / "call.log").write_text("GPU\nno timings\n")
+  with pytest.raises(ValueError, match="no '== JOB"):
+    doc_tables.bench_job_log(tmp_path, meta)

@@ -106,6 +106,11 @@ def test_documents_table_counts_changes_and_says_when_one_shift_stands_in(tmp_pa
   assert "**FAIL** on the maximum of ct" in weq.runs_table(
       tmp_path, {"data": data(["full", "window", "shift-"])})
   assert "**PASS**" in weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})
+  # A changed route: the window moves instance 1's CT by 12 s, the shifts by under 1 s.
+  _write(tmp_path / "window.csv", _table(["success"] * 4, [10.0, 32.0, 5.0, 8.0]))
+  jumps = weq.runs_table(tmp_path, {"data": data(["full", "window", "shift-", "shift+"])})
+  assert "| window | 1 | 1 | 0 |" in jumps and "| shift+ | 0 | 0 | 0 |" in jumps
+  _write(tmp_path / "window.csv", _table(["success"] * 4, [10.0, 20.15, 5.0, 8.0]))
   # Committed data is gzipped: results.read_table reads a .csv.gz as its .csv.
   import gzip
   for name in runs:

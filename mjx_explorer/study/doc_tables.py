@@ -399,6 +399,21 @@ def bench_size_log(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+def bench_job_log(root: Path, meta: Mapping) -> str:
+  """The jobs of a committed scripts/gpu_jobs.sh log (its ``== JOB: rc N in S s`` lines:
+  each job's wall time on the device, compile and start-up included), one row per job;
+  ``meta["jobs"]`` (optional) keeps only those."""
+  pat = re.compile(r"^== (\S+): rc (\d+) in (\d+) s$", re.M)
+  keep = meta.get("jobs")
+  lines = ["| job | exit status | wall time, compile included (s) |", "|---|---:|---:|"]
+  for job, rc, wall in pat.findall(inputs.read_bytes(inputs.paths(root, meta)[0]).decode("utf-8")):
+    if keep is None or job in keep:
+      lines.append(f"| {job} | {rc} | {wall} |")
+  if len(lines) == 2:
+    raise ValueError(f"{meta.get('name', meta['data'])}: no '== JOB: rc N in S s' line in {meta['data']}")
+  return "\n".join(lines)
+
+
 def bench_c_summary(root: Path, meta: Mapping) -> str:
   """scripts/bench_backend_c.py's rows in short: per batch the MJX explorer (full scene),
   the MJX explorer with its window, the C-backend explorer and bare MuJoCo C (median rounds),
@@ -475,6 +490,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "bench-programs": bench_programs,
     "bench-window-sizes": bench_window_sizes,
     "bench-size-log": bench_size_log,
+    "bench-job-log": bench_job_log,
     "bench-c-summary": bench_c_summary,
     "fidelity-candidates": _fidelity("candidates_kind"),
     "fidelity-effects": _fidelity("effects_kind"),

@@ -274,6 +274,10 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 
 
 QUANTILES = (50, 90, 99, 100)
+LARGE_CT = (5.0, 10.0, 20.0)
+"""Seconds of |CT - full's CT| counted in ``runs_table``: a changed route (one more pass
+through a corridor, about 30 s on maze 3) is a jump, not a drift, so the maximum is one
+instance's route and the count of such jumps is the comparable measure."""
 """The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
 
 
@@ -285,7 +289,8 @@ def runs_table(root: Path, meta) -> str:
   both in ``compare`` and ``passed``, and the verdict says so. Besides the criterion's
   maxima, per metric the quantiles of |run - full| over the instances every run completes
   and no shift changes, for the window and for each shift, and the fraction over the
-  tolerance: the maximum of a heavy tail over thousands of instances is one instance."""
+  tolerance: the maximum of a heavy tail over thousands of instances is one instance; and per
+  run the count of CT changes larger than ``LARGE_CT`` (route changes, not drift)."""
   from mjx_explorer.study import table_inputs  # noqa: PLC0415
   paths = dict(table_inputs.labelled(root, meta))
   shifts = [s for s in ("shift+", "shift-") if s in paths]
@@ -320,6 +325,11 @@ def runs_table(root: Path, meta) -> str:
       cells.append(" / ".join(f"{v:.3g}" for v in np.percentile(d, QUANTILES)))
       cells.append(f"{np.mean(d > tol):.1%}".replace("%", " %"))
     lines.append(f"| {m} | {tol:g} | " + " | ".join(cells) + " |")
+  lines += ["", "| run | " + " | ".join(f"instances with abs. CT difference > {x:g} s" for x in LARGE_CT)
+            + " |", "|---|" + "---:|" * len(LARGE_CT)]
+  for run in ["window", *shifts]:
+    d = np.abs(f["ct"] - t[run]["ct"])[done]
+    lines.append(f"| {run} | " + " | ".join(str(int(np.sum(d > x))) for x in LARGE_CT) + " |")
   verdict = "PASS" if passed(cmp) else "FAIL"
   fails = ([f"{cmp['overflow']} overflows"] if cmp["overflow"] else []) + (
       ["the outcomes changed"] if len(cmp["window_differs"]) > min(cmp["shift_counts"]) else []) + (
