@@ -3,15 +3,16 @@
 ``Runner`` owns the compiled programs of one ``RolloutConfig`` and runs any batch of that
 shape through them, in segments of simulated time so that a long run shows progress; with
 ``RolloutConfig.backend = "c"`` it runs MuJoCo C physics under the same controller
-(``backend_c.Runner``, the same metrics). ``study.batches.run_planned`` is the one driver
-from planned instances to per-batch metrics.
+(``backend_c.Runner``, the same metrics). ``Runner.run_batches`` runs a sequence of batches
+and hands each one's metrics and the lanes done back by callbacks: the one loop under the
+sweep's chunks and ``study.batches.run_planned`` (planned instances to per-batch metrics).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import jax
 import numpy as np
@@ -142,6 +143,35 @@ class Runner:
   def run_batch(self, batch, **options) -> tuple[dict, Any]:
     """``run`` of a ``study.batches.Batch`` (its padded lanes included)."""
     return self.run(batch.worlds, batch.params, batch.keys, **options)
+
+  def run_batches(self, batches: Iterable,
+                  on_batch: Callable[[int, Any, dict, Any], None] | None = None,
+                  on_progress: Callable[[int, float, bool], None] | None = None,
+                  **options) -> None:
+    """``run_batch`` of each of ``batches`` (``study.batches.Batch``) in turn, the results
+    handed back as they come: ``on_batch(i, batch, metrics, trace)`` after batch ``i``.
+
+    ``on_progress(i, done, force)`` counts real lanes (``batch.n_real``) finished over all
+    batches: before batch ``i`` and after it with ``force``, between its segments without,
+    a batch counting at most 0.99 of its lanes until it has ended. ``options`` go to
+    ``run`` (with ``on_progress``, not ``on_segment``).
+    """
+    finished = 0
+    for i, batch in enumerate(batches):
+      if on_progress is not None:
+        on_progress(i, finished, True)
+        options["on_segment"] = functools.partial(self._segment_done, on_progress, i,
+                                                  finished, batch.n_real)
+      met, trace = self.run_batch(batch, **options)
+      finished += batch.n_real
+      if on_progress is not None:
+        on_progress(i, finished, True)
+      if on_batch is not None:
+        on_batch(i, batch, met, trace)
+
+  def _segment_done(self, on_progress: Callable[[int, float, bool], None], i: int,
+                    finished: float, n: int, k: int) -> None:
+    on_progress(i, finished + n * min((k + 1) / self.n_segments, 0.99), False)
 
 
 @functools.lru_cache(maxsize=2)

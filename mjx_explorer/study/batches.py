@@ -63,6 +63,7 @@ def make(scene: scene_lib.SceneConfig, planned: Sequence, lanes: int | None = No
   """
   part = pad(planned, lanes or len(planned))
   insts = [p.instance for p in part]
+  keys = instances_lib.keys(insts)
   try:
     worlds = instances_lib.worlds(scene, insts)
   except ValueError as err:
@@ -72,8 +73,8 @@ def make(scene: scene_lib.SceneConfig, planned: Sequence, lanes: int | None = No
                            f"lateral {inst.lateral:.4g} m, heading {inst.heading:.3g} deg): "
                            f"{instances_lib.world_error(scene, inst) or err}") from None
   limits = np.array([np.inf if p.limit is None else p.limit for p in part], np.float64)
-  return Batch(tuple(part), worlds, params_lib.stack([p.values for p in part]),
-               instances_lib.keys(insts), len(planned), limits)
+  return Batch(tuple(part), worlds, params_lib.stack([p.values for p in part]), keys,
+               len(planned), limits)
 
 
 def batches(scene: scene_lib.SceneConfig, planned: Sequence, size: int,
@@ -113,11 +114,13 @@ def run_planned(cfg: rollout_lib.RolloutConfig, planned: Sequence, size: int, *,
   """
   runner = runner or runner_lib.Runner(cfg)
   out = []
-  for batch in batches(cfg.scene, planned, size, source):
-    met, trace = runner.run_batch(batch, **options)
+
+  def done(_i: int, batch: Batch, met: dict, trace: Any) -> None:
     met = apply_limits({k: np.asarray(v)[:batch.n_real] for k, v in met.items()},
                        batch.limits)
     if on_batch is not None:
       on_batch(batch, met, trace)
     out.append((batch, met, trace))
+
+  runner.run_batches(batches(cfg.scene, planned, size, source), on_batch=done, **options)
   return out

@@ -259,38 +259,33 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
   cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner,
                                   backend=config.backend)
   runner = runner_lib.runner_for(cfg) if todo else None
-  ran, finished = [], 0
+  ran = []
   start = time.perf_counter()
 
   def note(c: int, done: float) -> str:  # Progress rounds rates below 1/s to 0: say more
     rate = done / max(time.perf_counter() - start, 1e-9)
     return f"chunk {c + 1}/{config.n_chunks}" + (f" ({rate:.2g} instances/s)" if rate < 10 else "")
 
+  def write(i: int, batch, met: dict, _trace) -> None:
+    rows = [results_lib.row_cells(p, met, j) for j, p in enumerate(batch.real)]
+    if len(rows[0]) != len(columns):  # rollout.metrics and metric_columns() disagree
+      raise RuntimeError(f"a row has {len(rows[0])} cells, the header {len(columns)}")
+    text = "".join(results_lib.csv_line(r) for r in rows)
+    if primary:
+      if not csv_path.exists() or csv_path.stat().st_size == 0:
+        text = results_lib.csv_line(columns) + text
+      results_lib.append(csv_path, text)
+    ran.append(todo[i])
+    if on_chunk is not None:
+      on_chunk(todo[i])
+
+  chunks = (batches_lib.make(scene, planned[c * config.chunk:(c + 1) * config.chunk],
+                             config.chunk, config.source) for c in todo)
   with progress_lib.Progress(max(remaining, 1), unit="instances", label="sweep ",
                              enabled=not quiet and bool(todo)) as bar:
-    for c in todo:
-      batch = batches_lib.make(scene, planned[c * config.chunk:(c + 1) * config.chunk],
-                               config.chunk, config.source)
-      bar.update(finished, force=True, extra=note(c, finished))
-
-      def seg(k: int, c: int = c, n: int = batch.n_real) -> None:
-        done = finished + n * min((k + 1) / runner.n_segments, 0.99)
-        bar.update(done, extra=note(c, done))
-
-      met, _ = runner.run_batch(batch, on_segment=seg)
-      finished += batch.n_real
-      bar.update(finished, force=True, extra=note(c, finished))
-      rows = [results_lib.row_cells(p, met, j) for j, p in enumerate(batch.real)]
-      if len(rows[0]) != len(columns):  # rollout.metrics and metric_columns() disagree
-        raise RuntimeError(f"a row has {len(rows[0])} cells, the header {len(columns)}")
-      text = "".join(results_lib.csv_line(r) for r in rows)
-      if primary:
-        if not csv_path.exists() or csv_path.stat().st_size == 0:
-          text = results_lib.csv_line(columns) + text
-        results_lib.append(csv_path, text)
-      ran.append(c)
-      if on_chunk is not None:
-        on_chunk(c)
+    if todo:
+      runner.run_batches(chunks, on_batch=write, on_progress=lambda i, done, force: bar.update(
+          done, force=force, extra=note(todo[i], done)))
   n_prog = runner.programs if runner is not None else 0
   if not primary:  # another host's process: it computed, process 0 wrote
     return SweepResult(out, tuple(ran), (), n_prog, len(ran) == int(np.sum(pending)), None)
