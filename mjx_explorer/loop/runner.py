@@ -116,29 +116,39 @@ class Runner:
       batched = rollout_lib.params_axes(params) == 0
       params = (sharding.shard if batched else sharding.replicate)(params, self.mesh)
     advance = self._advance_for(observe, cfg)
-    state = self._init(self.model, worlds, keys)
-    traces, done_at = [], None
     total = self.n_segments * self.segment_steps * batch
     with progress_lib.Progress(total, label=progress if isinstance(progress, str) else "",
                                enabled=bool(progress)) as bar:
-      for k in range(self.n_segments):
-        result = advance(self.model, worlds, params, state, self.segment_steps)
-        state = result.state
-        if result.trace is not None:
-          traces.append(sharding.gather(result.trace))
-        bar.update((k + 1) * self.segment_steps * batch)
-        if on_segment is not None:
-          on_segment(k)
-        if bool(np.all(sharding.gather(state.acc.done))):
-          done_at = k if done_at is None else done_at
-          if (k - done_at) * self.segment_steps * self.cfg.dt >= (hold or 0.0):
-            bar.update(total)
-            break
+      shown = functools.partial(_shown, bar, self.segment_steps * batch, total, on_segment)
+      state, traces = self._segments(advance, worlds, params, self._init(self.model, worlds, keys),
+                                     shown, hold)
     trace = None
     if traces:
       trace = jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0)[:, :batch], *traces)
     met = rollout_lib.state_metrics(state, self.cfg.dt, gather=sharding.gather, batch=batch)
     return met, trace
+
+  def _segments(self, advance: Callable, worlds: scene_lib.World, params: params_lib.Params,
+                state: Any, on_segment: Callable[[int, bool], None],
+                hold: float | None) -> tuple[Any, list]:
+    """``state`` advanced segment by segment (``advance``), to the duration or until every
+    lane has had its outcome for ``hold`` s; ``on_segment(k, last)`` after segment ``k``
+    (``last``: the run stops there before its duration). Returns the state and the
+    gathered trace of each segment that had one."""
+    traces, done_at = [], None
+    for k in range(self.n_segments):
+      result = advance(self.model, worlds, params, state, self.segment_steps)
+      state = result.state
+      if result.trace is not None:
+        traces.append(sharding.gather(result.trace))
+      last = False
+      if bool(np.all(sharding.gather(state.acc.done))):
+        done_at = k if done_at is None else done_at
+        last = (k - done_at) * self.segment_steps * self.cfg.dt >= (hold or 0.0)
+      on_segment(k, last)
+      if last:
+        break
+    return state, traces
 
   def run_batch(self, batch, **options) -> tuple[dict, Any]:
     """``run`` of a ``study.batches.Batch`` (its padded lanes included)."""
@@ -172,6 +182,17 @@ class Runner:
   def _segment_done(self, on_progress: Callable[[int, float, bool], None], i: int,
                     finished: float, n: int, k: int) -> None:
     on_progress(i, finished + n * min((k + 1) / self.n_segments, 0.99), False)
+
+
+def _shown(bar: progress_lib.Progress, steps: int, total: int,
+           on_segment: Callable[[int], None] | None, k: int, last: bool) -> None:
+  """After segment ``k`` of ``Runner.run``: the progress line at ``k + 1`` segments of
+  ``steps`` env-steps (at ``total`` where the run stops early), then ``on_segment(k)``."""
+  bar.update((k + 1) * steps)
+  if on_segment is not None:
+    on_segment(k)
+  if last:
+    bar.update(total)
 
 
 @functools.lru_cache(maxsize=2)
