@@ -73,7 +73,14 @@ def delay(line: jax.Array, f: jax.Array, latency) -> tuple[jax.Array, jax.Array]
 
 
 def true_contact_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:
-  """Sum of the contact forces acting on the peg (3,), world frame, N (evaluation only)."""
+  """Sum of the contact forces acting on the peg (3,), world frame, N (evaluation only).
+
+  Per contact dimension, the contacts' forces in their frames (MJX's
+  ``support.contact_force_dim``), rotated to the world and summed with the sign of the
+  peg's side. Where a dimension's contacts are one run of the contact list (static: the MJX
+  scenes here), their frames and geoms are read as static slices, the same numbers as the
+  constant-index gathers they replace, which XLA's cost model charges the whole operand.
+  """
   contact = compat.contacts(d)
   if contact.geom1.shape[0] == 0:
     return jnp.zeros(3)
@@ -82,9 +89,11 @@ def true_contact_force(m: mjx.Model, d: mjx.Data, peg_geom: int) -> jax.Array:
     local, idx = compat.contact_force_dim(m, d, dim)
     if idx.size == 0:
       continue
-    world = jnp.einsum("ci,cij->cj", local[:, :3], contact.frame[idx])
+    lo, hi = int(idx[0]), int(idx[0]) + idx.size
+    run = slice(lo, hi) if np.array_equal(idx, np.arange(lo, hi)) else idx
+    world = jnp.einsum("ci,cij->cj", local[:, :3], contact.frame[run])
     # The contact normal points from geom1 to geom2; the force acts on geom2.
-    sign = (jnp.where(contact.geom2[idx] == peg_geom, 1.0, 0.0)
-            - jnp.where(contact.geom1[idx] == peg_geom, 1.0, 0.0))
+    sign = (jnp.where(contact.geom2[run] == peg_geom, 1.0, 0.0)
+            - jnp.where(contact.geom1[run] == peg_geom, 1.0, 0.0))
     total = total + jnp.sum(sign[:, None] * world, axis=0)
   return total
