@@ -36,7 +36,7 @@ def null_space_torque(tcp: kinematics.TcpState, q: jax.Array, qd: jax.Array,
   step's damped Gram matrix ``tcp.gram`` (shared with the force estimate).
   """
   jac = tcp.jac
-  jac_pinv = jac.T @ jnp.linalg.solve(tcp.gram, jnp.eye(jac.shape[0]))
+  jac_pinv = jac.T @ kinematics.solve_gram(tcp, jnp.eye(jac.shape[0]))
   proj = jnp.eye(jac.shape[1]) - jac.T @ jac_pinv.T
   return proj @ (k_null * (q_null - q) - 2.0 * jnp.sqrt(k_null) * qd)
 

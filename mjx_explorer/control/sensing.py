@@ -42,7 +42,7 @@ def sense(key: jax.Array, f_filt: jax.Array, tcp: kinematics.TcpState, tau: jax.
   which equals the general path where ``bias_x = bias_y = 0``.
   """
   noisy = tau + params.noise_std * jax.random.normal(key, tau.shape)
-  f = jnp.linalg.solve(tcp.gram, tcp.jac @ noisy)[:3]
+  f = kinematics.solve_gram(tcp, tcp.jac @ noisy)[:3]
   if with_bias:
     f = f + bias(params)
   alpha = low_pass_alpha(params.filter_hz, dt)
