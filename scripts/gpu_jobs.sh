@@ -28,9 +28,12 @@ for job in "$@"; do
   case "$job" in
     # The benchmark: bare full-scene MJX, the full explorer, the windowed explorer (16 slots)
     # and MuJoCo C on every core, side by side; then the cost-versus-maze-size rows.
+    # BENCH_SETTLE=S: perturbed starts explored S s first, so the timed steps are in contact as a
+    # sweep's are (the contact-free default never pays the contact solver's iterations).
     bench) python3 scripts/benchmark.py --robot panda --batch "$BENCH_BATCH" --steps 500 \
              --repeats 2 --wall-geom capsule --mujoco-c -1 --mujoco-c-max-batch 16384 \
-             --window "${BENCH_WINDOW:-16}" --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)" \
+             --window "${BENCH_WINDOW:-16}" --settle "${BENCH_SETTLE:-0}" ${BENCH_SETTLE:+--perturb} \
+             --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)${BENCH_SETTLE:+, settled ${BENCH_SETTLE} s}" \
              --json "$OUT/bench.json" && cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     bench_sizes) python3 scripts/benchmark.py --robot panda --batch "" --steps 500 \
              --repeats 2 --wall-geom capsule --window "${BENCH_WINDOW:-16}" --maze-sizes "${SIZES:-10,40,160,640}" \

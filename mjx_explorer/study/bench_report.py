@@ -291,8 +291,10 @@ def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict
   setup = (f"explorer = rollout.advance, planner '{getattr(run, 'planner', 'paper')}', "
            f"self-tuning profile (f_abort 1e6), trace_every 0, one block of {run.steps} "
            f"steps; mazes {', '.join(run.mazes)} cycled over the batch; "
-           f"{'perturbed' if run.perturb else 'centred'} starts; {run.repeats} timed rounds "
-           "after a warm-up")
+           f"{'perturbed' if run.perturb else 'centred'} starts"
+           + (f", settled for {run.settle:g} s of exploration first (timed from contact)"
+              if getattr(run, "settle", 0) else "")
+           + f"; {run.repeats} timed rounds after a warm-up")
   for key, title, body in blocks:
     write_section(write, key, section(key, title, env, command, setup, body))
     print(f"wrote section '{title}' of {write}")

@@ -111,7 +111,8 @@ class Scene:
   """Model, per-maze worlds and initial states of one scene config (built once)."""
 
   def __init__(self, robot: str, wall_geom: str, mazes: Sequence[str], steps: int,
-               perturb: bool, planner: str = "paper", window: int = 0, window_every: int = 20):
+               perturb: bool, planner: str = "paper", window: int = 0, window_every: int = 20,
+               settle: float = 0.0):
     insts = instances(mazes, perturb)
     self.scene = instances_lib.scene_for(insts, robot=robot, wall_geom=wall_geom,
                                          window=window, window_every=window_every)
@@ -127,12 +128,32 @@ class Scene:
     self.worlds = built.worlds
     self.state = jax.jit(functools.partial(rollout.init_batch, self.cfg))(
         self.model, built.worlds, built.keys)
+    self.settle = settle
+    if settle > 0:
+      self.state = settled(self.cfg, self.model, built.worlds, self.params, self.state, settle)
+    self.contacts = active_contacts(self.state)
     self.shortest = min(catalog.geometry(s).length for s in mazes)
 
   def batch(self, n: int) -> tuple[scene_lib.World, rollout.State]:
     state = tile(self.state, n)
     state = state.replace(key=jax.random.split(jax.random.PRNGKey(1), n))
     return tile(self.worlds, n), state
+
+
+def settled(cfg: rollout.RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
+            params: params_lib.Params, state: rollout.State, seconds: float) -> rollout.State:
+  """``state`` explored for ``seconds`` (one untimed block of the explorer): the timed steps
+  then start where the pegs press on walls, as in a sweep, instead of from free space. MJX's
+  contact solver is a ``while_loop`` that stops at once without an active constraint and,
+  vmapped, runs as long as the batch's busiest lane: a contact-free benchmark never pays it."""
+  n = max(int(round(seconds / cfg.dt)), 1)
+  run = jax.jit(lambda m, w, p, s: rollout.advance(dataclasses.replace(cfg, block=n), m, w, p, s, n))
+  return run(m, worlds, params, state).state
+
+
+def active_contacts(state: rollout.State) -> float:
+  """Contacts per instance with a negative distance (penetrating: active in the solver)."""
+  return float(np.mean(np.sum(np.asarray(state.d._impl.contact.dist) < 0, axis=-1)))
 
 
 def bare_program(steps: int) -> Callable:
@@ -184,6 +205,7 @@ def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None) -> 
           file=sys.stderr)
   row = {"robot": sc.scene.robot, "wall_geom": sc.scene.wall_geom,
          "n_walls": sc.scene.n_walls, "batch": batch, "steps": sc.steps,
+         "settle_s": sc.settle, "active_contacts": sc.contacts,
          "bare": bare, "explorer": expl,
          "ratio": expl["env_steps_per_s"] / bare["env_steps_per_s"],
          "ratio_cpu_time": expl["env_steps_per_cpu_s"] / bare["env_steps_per_cpu_s"],
@@ -350,6 +372,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--planner", default="paper",
                  help="RolloutConfig.planner of the explorer (paper, robust, ...); the "
                       "profile's planner stub replaces the whole planning stage")
+  p.add_argument("--settle", type=float, default=0.0, metavar="S",
+                 help="explore S seconds (untimed) before timing, so that the timed steps start "
+                      "in contact as a sweep's do (default 0: from the starts, in free space)")
   p.add_argument("--perturb", action="store_true",
                  help="start offsets/headings that differ per maze (default: centred starts)")
   p.add_argument("--profile", action="store_true",
@@ -383,6 +408,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   args = p.parse_args(argv)
   if args.write is not None and not args.label and args.from_json is None:
     p.error("--write needs --label")
+  if args.settle < 0:
+    p.error(f"--settle: {args.settle:g} s; give seconds >= 0")
   args.wall_geom = [g for g in args.wall_geom.split(",") if g]
   for g in args.wall_geom:
     if g not in ("capsule", "box"):
@@ -412,15 +439,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.profile_only and geom != profile_geom:
       continue
     t0 = time.perf_counter()
-    sc = Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner)
+    sc = Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner,
+               settle=args.settle)
     win = (Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner,
-                 args.window, args.window_every) if args.window else None)
-    travel = args.steps * sc.cfg.dt * float(sc.params.v_explore)
+                 args.window, args.window_every, settle=args.settle) if args.window else None)
+    travel = (args.steps * sc.cfg.dt + args.settle) * float(sc.params.v_explore)
     if travel >= 0.5 * sc.shortest:
       print(f"WARNING: {args.steps} steps travel {travel:.3f} m, close to the shortest maze "
             f"({sc.shortest:.3f} m): instances may finish early", file=sys.stderr)
     print(f"{geom}: scene with {sc.scene.n_walls} wall slots, {len(args.mazes)} mazes "
-          f"(setup {time.perf_counter() - t0:.1f} s)", flush=True)
+          f"(setup {time.perf_counter() - t0:.1f} s"
+          + (f", settled {args.settle:g} s: {sc.contacts:.2f} active contacts per instance"
+             if args.settle else "") + ")", flush=True)
     for batch in ([] if args.profile_only else args.batch):
       r = bench_one(sc, batch, args.repeats, win)
       if args.mujoco_c and batch <= args.mujoco_c_max_batch:

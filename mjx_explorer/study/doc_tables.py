@@ -399,6 +399,25 @@ def bench_size_log(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+def bench_settle(root: Path, meta: Mapping) -> str:
+  """Free-space against in-contact timing (scripts/benchmark.py without and with --settle),
+  ``meta["data"]`` as ``label=run.json, ...``: per run and batch the active contacts per
+  instance at the start of the timed steps, and env-steps per second of CPU time (robust on
+  a loaded machine) of the bare full-scene step, the full explorer and the windowed one, with
+  their ratios."""
+  lines = ["| start of the timed steps | active contacts per instance | batch | bare full-scene MJX | "
+           "full explorer | windowed explorer | explorer / bare | windowed / bare | "
+           "windowed / full explorer |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+  for label, path in inputs.labelled(root, meta):
+    for r in inputs.read_json(path)["rows"]:
+      b, e = r["bare"]["env_steps_per_cpu_s"], r["explorer"]["env_steps_per_cpu_s"]
+      w = r["windowed"]["env_steps_per_cpu_s"]
+      lines.append(f"| {label} | {r.get('active_contacts', 0.0):.2f} | {r['batch']} | {_rate_text(b)} | "
+                   f"{_rate_text(e)} | {_rate_text(w)} (K = {r['window']}) | {e / b:.2f} | "
+                   f"{w / b:.2f} | {w / e:.2f} |")
+  return "\n".join(lines)
+
+
 def bench_job_log(root: Path, meta: Mapping) -> str:
   """The jobs of a committed scripts/gpu_jobs.sh log (its ``== JOB: rc N in S s`` lines:
   each job's wall time on the device, compile and start-up included), one row per job;
@@ -491,6 +510,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "bench-window-sizes": bench_window_sizes,
     "bench-size-log": bench_size_log,
     "bench-job-log": bench_job_log,
+    "bench-settle": bench_settle,
     "bench-c-summary": bench_c_summary,
     "fidelity-candidates": _fidelity("candidates_kind"),
     "fidelity-effects": _fidelity("effects_kind"),
