@@ -368,14 +368,16 @@ class Runner:
       raise ValueError(f"backend 'c': parts must be >= 1 (got {self.parts})")
     self._init = init_fn(cfg)
     self._packer: Packer | None = None
-    self._step: Callable | None = None  # built at the first run (the state's layout)
+    self._steps: dict[frozenset, Callable] = {}  # by the switched-off terms (``run``)
+    self._step: Callable | None = None  # the last run's, built at its first run
     self.timing = Timing() if timing else None
     self.n_dof = robot_lib.get(cfg.scene.robot).n_dof
 
   @property
   def programs(self) -> int:
-    """Step programs compiled (one per part width; ``Runner.programs``'s meaning)."""
-    return 0 if self._step is None else self._step._cache_size()  # noqa: SLF001
+    """Step programs compiled (one per part width and set of static switches;
+    ``Runner.programs``'s meaning)."""
+    return sum(f._cache_size() for f in self._steps.values())  # noqa: SLF001
 
   def batch(self, worlds: scene_lib.World) -> mujoco.batch.Batch:
     """A persistent C batch at the worlds' initial states (forward run: derived fields set)."""
@@ -419,9 +421,16 @@ class Runner:
       raise ValueError(f"backend 'c': C batches of {[b.nsim for b in c_batches]} instances "
                        f"for parts {[hi - lo for lo, hi in bounds]} of {batch} lanes")
     state = self._init(self.model, worlds, keys)  # the whole batch's: the same in any split
-    if self._step is None:
+    if self._packer is None:
       self._packer = Packer(state)
-      self._step = step_fn(cfg, self.model, self._packer)
+    # The static switches of the batch's Params (rollout.for_batch: the terms at their zero
+    # default in every lane compiled out, as loop.runner does for MJX; the same numbers),
+    # one step program per set of switches.
+    switched = rollout_lib.for_batch(cfg, params)
+    unused = switched.stages.unused
+    if unused not in self._steps:
+      self._steps[unused] = step_fn(switched, self.model, self._packer)
+    self._step = self._steps[unused]
     packer, step = self._packer, self._step
     per_lane = rollout_lib.params_axes(params) == 0
     parts = []
