@@ -50,7 +50,7 @@ for job in "$@"; do
                  zcat "$WEQ_FROM/$r.results.csv.gz" > "$OUT/weq_gpu/$r/results.csv"
              done
              timeout "${WEQ_LIMIT:-420}" python3 scripts/window_equivalence.py \
-               examples/window_equivalence_gpu.toml --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu" \
+               "${WEQ_CONFIG:-examples/window_equivalence_gpu.toml}" --window "${WEQ_WINDOW:-16}" --out "$OUT/weq_gpu" \
                --runs ${WEQ_RUNS:-full window shift+ shift-};
              # The device tool brings back no path with a '+': copy shift+ to shift_plus.
              [ -d "$OUT/weq_gpu/shift+" ] && cp -r "$OUT/weq_gpu/shift+" "$OUT/weq_gpu/shift_plus"

@@ -49,6 +49,31 @@ def test_metrics_beyond_the_shifts_and_the_tolerance_fail_and_overflows_fail():
   assert not weq.passed(_cmp(FULL, *shifts, overflow=1))
 
 
+def _routes_cmp(window_ct, plus_ct, minus_ct):
+  """20 robust instances, all successes: CT per run (the full scene's 20 s each)."""
+  n = len(window_ct)
+  ok = ["success"] * n
+  return weq.compare({"full": _table(ok, [20.0] * n), "window": _table(ok, window_ct),
+                      "shift+": _table(ok, plus_ct), "shift-": _table(ok, minus_ct)})
+
+
+def test_route_aware_criterion_counts_route_flips_instead_of_the_maximum():
+  base = [20.0] * 20
+  flip = lambda x, where: [x if i in where else 20.0 for i in range(20)]  # noqa: E731
+  # Each shift flips two routes by 28 s; the window one by 30 s: its maximum exceeds both
+  # shifts' (the committed criterion fails), its flips are fewer (the route-aware one passes).
+  cmp = _routes_cmp(flip(50.0, {3}), flip(48.0, {1, 7}), flip(48.0, {2, 9}))
+  assert not weq.passed(cmp) and weq.passed_routes(cmp)
+  assert cmp["route_changes"] == {"window": 1, "shift+": 2, "shift-": 2}
+  # Three flips against the shifts' two: fails, though no flip is larger than theirs.
+  cmp = _routes_cmp(flip(45.0, {3, 4, 5}), flip(48.0, {1, 7}), flip(48.0, {2, 9}))
+  assert not weq.passed_routes(cmp)
+  # A drift under the route threshold on every instance moves p50 beyond the shifts': fails.
+  cmp = _routes_cmp([20.5] * 20, flip(48.0, {1}), flip(48.0, {2}))
+  assert cmp["route_changes"]["window"] == 0 and not weq.passed_routes(cmp)
+  assert weq.passed_routes(_routes_cmp(base, base, base))
+
+
 def test_the_backend_study_compares_c_as_the_variant_of_mjx():
   full = _cmp(["success", "success", "success", "success"], FULL, FULL)
   tables = {"mjx": _table(FULL, [10.0, 20.0, 5.0, 8.0]),

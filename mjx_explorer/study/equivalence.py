@@ -46,6 +46,13 @@ from mjx_explorer.study import configs, entry, results, sweep
 TOLERANCE = {"ct": 0.05, "ed": 0.005, "f_avg": 0.3, "dx_max": 0.003}
 """Largest accepted |full - windowed| per metric (s, m, N, m), over robust instances."""
 
+ROUTE_QUANTILES = (50, 90, 99)
+"""Quantiles of |variant - reference| per metric that ``passed_routes`` holds to the shifts'."""
+
+ROUTE_CT = 10.0
+"""s: a CT difference larger than this is a changed route (one more pass through a corridor,
+about 30 s on maze 3), counted by ``passed_routes``, not a drift."""
+
 RUNS = ("full", "window", "shift+", "shift-")
 """The window study's four sweep folders."""
 
@@ -69,6 +76,13 @@ def compare(tables: dict[str, dict]) -> dict:
     return {m: float(np.max(np.abs(f[m][complete] - t[other][m][complete]), initial=0.0))
             for m in TOLERANCE}
 
+  def quantiles(other: str) -> dict[str, list[float]]:
+    return {m: [float(np.percentile(np.abs(f[m][complete] - t[other][m][complete]), q))
+                if complete.any() else 0.0 for q in ROUTE_QUANTILES] for m in TOLERANCE}
+
+  def routes(other: str) -> int:
+    return int(np.sum(np.abs(f["ct"][complete] - t[other]["ct"][complete]) > ROUTE_CT))
+
   return {"n": int(len(f["index"])),
           "sensitive": [int(i) for i in f["index"][sensitive]],
           "window_differs": [int(i) for i in f["index"][differs]],
@@ -77,6 +91,8 @@ def compare(tables: dict[str, dict]) -> dict:
                            for k in ("shift+", "shift-")],
           "complete": int(complete.sum()),
           "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
+          "quantiles": {k: quantiles(k) for k in ("window", "shift+", "shift-")},
+          "route_changes": {k: routes(k) for k in ("window", "shift+", "shift-")},
           "overflow": int(np.nansum(t["window"]["window_overflow"])),
           "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
 
@@ -92,6 +108,22 @@ def passed(cmp: dict) -> bool:
   moves no metric further than the shifts do (over the robust instances all complete)."""
   return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
           and all(within(cmp, m) for m in TOLERANCE))
+
+
+def passed_routes(cmp: dict) -> bool:
+  """The route-aware criterion, registered on 2026-12-25 (session 12) after the GPU-scale
+  run it was written for had failed ``passed`` on one CT maximum; so it is judged on a fresh
+  seed, not on that run. 0 overflows; no more outcomes changed than the gentler shift; per
+  metric, each quantile in ``ROUTE_QUANTILES`` of |window - full| over the robust instances
+  no larger than the larger shift's (or the tolerance); and no more changed routes (CT moved
+  by more than ``ROUTE_CT``) than the gentler shift. It replaces the maxima, which over
+  thousands of instances are one route flip each, by the distribution and the route count."""
+  q, r = cmp["quantiles"], cmp["route_changes"]
+  quant_ok = all(w <= max(a, b, TOLERANCE[m])
+                 for m in TOLERANCE
+                 for w, a, b in zip(q["window"][m], q["shift+"][m], q["shift-"][m]))
+  return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
+          and quant_ok and r["window"] <= min(r["shift+"], r["shift-"]))
 
 
 def metric_rows(cmp: dict) -> str:
@@ -122,6 +154,10 @@ def window_report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dic
       f"{cmp['shift_counts'][1]}.\n"
       f"- **{'PASS' if passed(cmp) else 'FAIL'}** (0 overflows, no more outcomes changed "
       "than by either shift, no metric moved further than by the shifts or the tolerance).\n"
+      f"- Route-aware criterion (`passed_routes`, registered 2026-12-25 for a fresh seed): "
+      f"**{'PASS' if passed_routes(cmp) else 'FAIL'}**; CT changes over {ROUTE_CT:g} s: window "
+      f"{cmp['route_changes']['window']}, +1 um {cmp['route_changes']['shift+']}, -1 um "
+      f"{cmp['route_changes']['shift-']}.\n"
       f"- Wall time (compile included): " +
       ", ".join(f"{r} {seconds[r]:.0f} s" if r in seconds else f"{r} (an earlier call)"
                 for r in RUNS) + ".\n\n"
@@ -338,5 +374,7 @@ def runs_table(root: Path, meta) -> str:
             f"The criterion (module docstring of `study.equivalence`): **{verdict}**"
             + (f" on {', '.join(fails)}" if fails else "")
             + (f", with {shifts[0]} standing in for both shifts ({meta.get('missing', 'the other is missing')})"
-               if stand_in else "") + "."]
+               if stand_in else "") + ". The route-aware criterion (`passed_routes`, registered "
+            f"2026-12-25 for a fresh seed, so no evidence on data it was written after): "
+            f"**{'PASS' if passed_routes(cmp) else 'FAIL'}**."]
   return "\n".join(lines)
