@@ -45,3 +45,17 @@ def test_switched_c_step_gives_the_general_steps_numbers(monkeypatch):
                   jax.tree_util.tree_leaves(g.replace(f_delay=None))):
     assert _same(a, b)
   assert not np.any(np.asarray(s.f_delay))  # never written with latency switched off
+
+
+def test_a_term_once_used_stays_on():
+  """As loop.runner: after a batch with a delay, a batch without one reuses its step."""
+  instances = [instances_lib.Instance("l_corner", seed=3)]
+  cfg = rollout.RolloutConfig(scene=instances_lib.scene_for(instances, robot="peg"),
+                              duration=0.05, block=50)
+  worlds, keys = instances_lib.worlds(cfg.scene, instances), instances_lib.keys(instances)
+  r = backend_c.Runner(cfg, segment=cfg.duration)
+  r.run(worlds, params.make("self-tuning", latency=3.0), keys)
+  r.run(worlds, params.make("self-tuning"), keys)
+  (unused,) = r._steps  # noqa: SLF001
+  assert "latency" not in unused and {"bias", "tank"} <= unused
+  assert r.programs == 1

@@ -58,6 +58,7 @@ from mujoco import mjx
 from mjx_explorer import params as params_lib
 from mjx_explorer.loop import metrics as metrics_lib
 from mjx_explorer.loop import rollout as rollout_lib
+from mjx_explorer.loop import stages as stages_lib
 from mjx_explorer.world import robot as robot_lib
 from mjx_explorer.world import scene as scene_lib
 
@@ -369,6 +370,7 @@ class Runner:
     self._init = init_fn(cfg)
     self._packer: Packer | None = None
     self._steps: dict[frozenset, Callable] = {}  # by the switched-off terms (``run``)
+    self._used: frozenset = frozenset()  # terms some batch has used (kept on from then)
     self._step: Callable | None = None  # the last run's, built at its first run
     self.timing = Timing() if timing else None
     self.n_dof = robot_lib.get(cfg.scene.robot).n_dof
@@ -378,6 +380,19 @@ class Runner:
     """Step programs compiled (one per part width and set of static switches;
     ``Runner.programs``'s meaning)."""
     return sum(f._cache_size() for f in self._steps.values())  # noqa: SLF001
+
+  def config_for(self, params: params_lib.Params) -> rollout_lib.RolloutConfig:
+    """The config of a batch's step: the static switches of its concrete ``params`` (the
+    terms at their zero default in every lane compiled out, ``rollout.for_batch``; the same
+    numbers), as ``loop.runner.Runner.config_for`` makes them for MJX: a term some batch
+    before used stays on, so a sweep compiles at most one more step per term."""
+    switched = rollout_lib.for_batch(self.cfg, params)
+    self._used = self._used | (frozenset(stages_lib.PARAM_TERMS)
+                               - (switched.stages.unused - self.cfg.stages.unused))
+    off = (switched.stages.unused - self._used) | self.cfg.stages.unused
+    if off == self.cfg.stages.unused:
+      return self.cfg
+    return dataclasses.replace(self.cfg, stages=self.cfg.stages.without(*off))
 
   def batch(self, worlds: scene_lib.World) -> mujoco.batch.Batch:
     """A persistent C batch at the worlds' initial states (forward run: derived fields set)."""
@@ -423,10 +438,7 @@ class Runner:
     state = self._init(self.model, worlds, keys)  # the whole batch's: the same in any split
     if self._packer is None:
       self._packer = Packer(state)
-    # The static switches of the batch's Params (rollout.for_batch: the terms at their zero
-    # default in every lane compiled out, as loop.runner does for MJX; the same numbers),
-    # one step program per set of switches.
-    switched = rollout_lib.for_batch(cfg, params)
+    switched = self.config_for(params)
     unused = switched.stages.unused
     if unused not in self._steps:
       self._steps[unused] = step_fn(switched, self.model, self._packer)
