@@ -60,6 +60,7 @@ from mjx_explorer.study import bench_c
 from mjx_explorer.study import bench_measure
 from mjx_explorer.study import bench_report
 from mjx_explorer.study import bench_window
+from mjx_explorer import compat
 from mjx_explorer import params as params_lib
 from mjx_explorer.control import controller
 from mjx_explorer.control import impedance
@@ -153,7 +154,7 @@ def settled(cfg: rollout.RolloutConfig, m: mjx.Model, worlds: scene_lib.World,
 
 def active_contacts(state: rollout.State) -> float:
   """Contacts per instance with a negative distance (penetrating: active in the solver)."""
-  return float(np.mean(np.sum(np.asarray(state.d._impl.contact.dist) < 0, axis=-1)))
+  return float(np.mean(np.sum(np.asarray(compat.contacts(state.d).dist) < 0, axis=-1)))
 
 
 def bare_program(steps: int) -> Callable:
