@@ -24,3 +24,27 @@ def test_negative_settle_is_one_line(capsys):
   assert e.value.code == 2
   err = capsys.readouterr().err.strip().splitlines()
   assert "--settle" in err[-1] and "-1" in err[-1]
+
+
+def test_donated_costs_compile_without_consuming_the_inputs():
+  import jax
+  import jax.numpy as jnp
+  x = jnp.ones((4, 256))
+  loop = lambda x: jax.lax.fori_loop(0, 10, lambda i, y: y * 1.0001 + 1.0, x)  # noqa: E731
+  cost = benchmark.donated_costs([("p", jax.jit(loop, donate_argnums=(0,)), (x,))])
+  assert cost["p"]["bytes accessed"] > 0
+  assert float(x.sum()) == 1024.0  # still alive: the donated program was never called
+
+
+def test_report_shows_the_donated_bytes_beside_bare():
+  from mjx_explorer.study import bench_report
+  prog = lambda kb, donated: {"compile_s": 1.0, "env_steps_per_s": 1e4, "xla_bytes": None,  # noqa: E731
+                              "peak_bytes": None, "xla_cost": {"bytes accessed": kb * 16e3},
+                              **({"xla_cost_donated": {"bytes accessed": donated * 16e3}})}
+  row = {"robot": "panda", "n_walls": 40, "wall_geom": "capsule", "batch": 16, "steps": 100,
+         "bare": prog(461.2, 416.8), "explorer": prog(563.9, 454.2), "ratio": 1.0,
+         "ratio_cpu_time": 1.0}
+  text = bench_report.table([row], gpu=False)
+  assert "| 40 capsule | 16 | 416.8 | 454.2 | 1.090 | - | - |" in text
+  del row["explorer"]["xla_cost_donated"]
+  assert "donated" not in bench_report.table([row], gpu=False)

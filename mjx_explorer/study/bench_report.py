@@ -55,6 +55,20 @@ def table(rows: Sequence[dict], gpu: bool) -> str:
         f"| {_kb(b, r['batch'])} / {_kb(e, r['batch'])} | {mib(e['peak_bytes'])} |")
   lines += ["", "XLA KB / step: bytes accessed by one step of the compiled program per "
             "instance (XLA's cost model; exact, unaffected by other load)."]
+  d_rows = [r for r in rows if "xla_cost_donated" in r["explorer"]]
+  if d_rows:
+    lines += ["", "The same programs compiled with their carried state donated (`--donated-cost`; "
+              "compiled, not timed): the cost model counts the loop's body once, so without "
+              "donation it adds the one copy of the state into the loop, mostly the planner's "
+              "position history, to the step.", "",
+              "| walls | batch | XLA KB / step, donated: bare | explorer | explorer / bare "
+              "| windowed | windowed / bare |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for r in d_rows:
+      b, e = _kb_value(r["bare"], r["batch"]), _kb_value(r["explorer"], r["batch"])
+      w = _kb_value(r["windowed"], r["batch"]) if "xla_cost_donated" in r.get("windowed", {}) else None
+      lines.append(f"| {r['n_walls']} {r['wall_geom']} | {r['batch']} | {b:,.1f} | {e:,.1f} "
+                   f"| {e / b:.3f} | {'-' if w is None else format(w, ',.1f')} "
+                   f"| {'-' if w is None else format(w / b, '.3f')} |")
   c_rows = [r for r in rows if "mujoco_c" in r]
   if c_rows:
     lines += ["", "MuJoCo C on the same scene and batch (`mujoco.rollout`, open loop with the "
@@ -121,6 +135,11 @@ def size_table(rows: Sequence[dict]) -> str:
 def _copies(r: dict) -> str:
   c = r.get("history_copies")
   return "-" if c is None else str(c["in_loop"])
+
+
+def _kb_value(r: dict, batch: int) -> float:
+  """KB per instance-step of a program compiled with its state donated."""
+  return r["xla_cost_donated"]["bytes accessed"] / batch / 1e3
 
 
 def _kb(r: dict, batch: int) -> str:

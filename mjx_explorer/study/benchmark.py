@@ -157,8 +157,9 @@ def active_contacts(state: rollout.State) -> float:
   return float(np.mean(np.sum(np.asarray(compat.contacts(state.d).dist) < 0, axis=-1)))
 
 
-def bare_program(steps: int) -> Callable:
-  """(a): jit(vmap(scan of mjx.step)) with per-instance maze fields, constant ctrl."""
+def bare_program(steps: int, donate: bool = False) -> Callable:
+  """(a): jit(vmap(scan of mjx.step)) with per-instance maze fields, constant ctrl; with
+  ``donate`` the data argument donated (compiled for XLA's cost model only, never called)."""
 
   def run(m: mjx.Model, worlds: scene_lib.World, d: mjx.Data) -> mjx.Data:
     def one(world, d):
@@ -167,16 +168,26 @@ def bare_program(steps: int) -> Callable:
       return d
     return jax.vmap(one)(worlds, d)
 
-  return jax.jit(run)
+  return jax.jit(run, donate_argnums=(2,) if donate else ())
 
 
-def explorer_program(cfg: rollout.RolloutConfig, steps: int) -> Callable:
-  """(b): the rollout's jitted ``advance`` over ``steps`` control steps (traced afresh)."""
+def explorer_program(cfg: rollout.RolloutConfig, steps: int, donate: bool = False) -> Callable:
+  """(b): the rollout's jitted ``advance`` over ``steps`` control steps (traced afresh); with
+  ``donate`` the state argument donated (for XLA's cost model only, never called)."""
 
   def run(m, worlds, params, state):
     return rollout.advance(cfg, m, worlds, params, state, steps)
 
-  return jax.jit(run)
+  return jax.jit(run, donate_argnums=(3,) if donate else ())
+
+
+def donated_costs(programs: Sequence[tuple[str, Callable, tuple]]) -> dict:
+  """XLA's cost model of each program compiled with its carried state donated. The timed
+  programs are not donated (every round reuses its inputs), so their loop starts with one
+  copy of the state, most of it the planner's position history (32 KB per instance), which
+  the cost model, counting the loop's body once, adds to the step; a run that donates, or a
+  long segment, does not pay it per step. The programs are compiled, never called."""
+  return {name: bench_measure.xla_cost(prog.lower(*args).compile()) for name, prog, args in programs}
 
 
 def check_explorer(sc: Scene, state0: rollout.State, result: rollout.Result) -> dict:
@@ -188,7 +199,8 @@ def check_explorer(sc: Scene, state0: rollout.State, result: rollout.Result) -> 
           "bounce_steps": int(mode_steps[planner_lib.BOUNCE])}
 
 
-def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None) -> dict:
+def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None,
+              donated: bool = False) -> dict:
   """Bare and explorer at one batch size, side by side (interleaved timing); with ``win``
   (the same instances in a windowed scene) the windowed explorer in the same rounds."""
   worlds, state = sc.batch(batch)
@@ -200,6 +212,14 @@ def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None) -> 
                      (win.model, w_worlds, win.params, w_state)))
   bare, expl, *windowed = bench_measure.measure(programs, batch * sc.steps, repeats)
   del bare["out"]
+  if donated:
+    donated_args = [("bare", bare_program(sc.steps, True), programs[0][1]),
+                    ("explorer", explorer_program(sc.cfg, sc.steps, True), programs[1][1])]
+    if win is not None:
+      donated_args.append(("windowed", explorer_program(win.cfg, win.steps, True), programs[2][1]))
+    for name, cost in donated_costs(donated_args).items():
+      {"bare": bare, "explorer": expl, "windowed": windowed[0] if windowed else {}}[name][
+          "xla_cost_donated"] = cost
   check = check_explorer(sc, state, expl.pop("out"))
   if check["steps_min"] != sc.steps or check["done"]:
     print(f"WARNING: explorer did not run {sc.steps} live steps on every instance: {check}",
@@ -373,6 +393,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--planner", default="paper",
                  help="RolloutConfig.planner of the explorer (paper, robust, ...); the "
                       "profile's planner stub replaces the whole planning stage")
+  p.add_argument("--donated-cost", action="store_true",
+                 help="also compile each program with its state donated (never run) for XLA's "
+                      "cost model without the loop's one-time copy of the state")
   p.add_argument("--settle", type=float, default=0.0, metavar="S",
                  help="explore S seconds (untimed) before timing, so that the timed steps start "
                       "in contact as a sweep's do (default 0: from the starts, in free space)")
@@ -453,7 +476,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           + (f", settled {args.settle:g} s: {sc.contacts:.2f} active contacts per instance"
              if args.settle else "") + ")", flush=True)
     for batch in ([] if args.profile_only else args.batch):
-      r = bench_one(sc, batch, args.repeats, win)
+      r = bench_one(sc, batch, args.repeats, win, donated=args.donated_cost)
       if args.mujoco_c and batch <= args.mujoco_c_max_batch:
         # C's throughput saturates once every thread has a few dozen instances: larger
         # batches would only lengthen the run.
