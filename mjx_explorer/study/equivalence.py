@@ -22,7 +22,10 @@ Pass (exit 0): no refresh overflowed; the window changes no more outcomes than e
 shift does; and over the instances every run completes that are not rounding-sensitive, no
 metric differs from the full scene by more than under the shifts (or the tolerances of
 ``tests/test_window.py``, whichever is larger). The instances the window changes that no
-shift changed are listed. Writes OUT/equivalence.md.
+shift changed are listed. Writes OUT/equivalence.md. Beside it the report gives the
+route-aware criterion ``passed_routes`` (quantiles and route changes instead of maxima),
+registered on 2026-12-25 to be judged on a fresh seed (docs/BENCHMARKS.md); the exit status
+stays the criterion above.
 
 The C backend's study (issue 25) runs ``mjx`` (backend "mjx"), ``c`` (backend "c") and
 ``shift+`` / ``shift-`` (MJX with every start moved by +-``--shift``). MuJoCo C integrates
@@ -310,11 +313,12 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 
 
 QUANTILES = (50, 90, 99, 100)
+"""The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
+
 LARGE_CT = (5.0, 10.0, 20.0)
 """Seconds of |CT - full's CT| counted in ``runs_table``: a changed route (one more pass
 through a corridor, about 30 s on maze 3) is a jump, not a drift, so the maximum is one
 instance's route and the count of such jumps is the comparable measure."""
-"""The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
 
 
 def runs_table(root: Path, meta) -> str:
