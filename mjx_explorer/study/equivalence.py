@@ -52,9 +52,15 @@ TOLERANCE = {"ct": 0.05, "ed": 0.005, "f_avg": 0.3, "dx_max": 0.003}
 ROUTE_QUANTILES = (50, 90, 99)
 """Quantiles of |variant - reference| per metric that ``passed_routes`` holds to the shifts'."""
 
+LARGE_CT = (5.0, 10.0, 20.0)
+"""Seconds of |CT - full's CT| whose exceedances ``compare`` counts per run (``ct_jumps``;
+the documents' table lists them): a changed route (one more pass through a corridor, about
+30 s on maze 3) is a jump, not a drift, so the maximum is one instance's route and the count
+of such jumps is the comparable measure."""
+
 ROUTE_CT = 10.0
-"""s: a CT difference larger than this is a changed route (one more pass through a corridor,
-about 30 s on maze 3), counted by ``passed_routes``, not a drift."""
+"""s: a CT difference larger than this is a changed route, counted by ``passed_routes``
+(one of ``LARGE_CT``)."""
 
 RUNS = ("full", "window", "shift+", "shift-")
 """The window study's four sweep folders."""
@@ -83,8 +89,11 @@ def compare(tables: dict[str, dict]) -> dict:
     return {m: [float(np.percentile(np.abs(f[m][complete] - t[other][m][complete]), q))
                 if complete.any() else 0.0 for q in ROUTE_QUANTILES] for m in TOLERANCE}
 
-  def routes(other: str) -> int:
-    return int(np.sum(np.abs(f["ct"][complete] - t[other]["ct"][complete]) > ROUTE_CT))
+  def jumps(other: str) -> dict[float, int]:
+    d = np.abs(f["ct"][complete] - t[other]["ct"][complete])
+    return {x: int(np.sum(d > x)) for x in LARGE_CT}
+
+  ct_jumps = {k: jumps(k) for k in ("window", "shift+", "shift-")}
 
   return {"n": int(len(f["index"])),
           "sensitive": [int(i) for i in f["index"][sensitive]],
@@ -95,7 +104,8 @@ def compare(tables: dict[str, dict]) -> dict:
           "complete": int(complete.sum()),
           "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
           "quantiles": {k: quantiles(k) for k in ("window", "shift+", "shift-")},
-          "route_changes": {k: routes(k) for k in ("window", "shift+", "shift-")},
+          "ct_jumps": ct_jumps,
+          "route_changes": {k: v[ROUTE_CT] for k, v in ct_jumps.items()},
           "overflow": int(np.nansum(t["window"]["window_overflow"])),
           "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
 
@@ -315,11 +325,6 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 QUANTILES = (50, 90, 99, 100)
 """The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
 
-LARGE_CT = (5.0, 10.0, 20.0)
-"""Seconds of |CT - full's CT| counted in ``runs_table``: a changed route (one more pass
-through a corridor, about 30 s on maze 3) is a jump, not a drift, so the maximum is one
-instance's route and the count of such jumps is the comparable measure."""
-
 
 def runs_table(root: Path, meta) -> str:
   """docs/BENCHMARKS.md's table of a window equivalence sweep from its committed
@@ -368,8 +373,7 @@ def runs_table(root: Path, meta) -> str:
   lines += ["", "| run | " + " | ".join(f"instances with abs. CT difference > {x:g} s" for x in LARGE_CT)
             + " |", "|---|" + "---:|" * len(LARGE_CT)]
   for run in ["window", *shifts]:
-    d = np.abs(f["ct"] - t[run]["ct"])[done]
-    lines.append(f"| {run} | " + " | ".join(str(int(np.sum(d > x))) for x in LARGE_CT) + " |")
+    lines.append(f"| {run} | " + " | ".join(str(cmp["ct_jumps"][run][x]) for x in LARGE_CT) + " |")
   verdict = "PASS" if passed(cmp) else "FAIL"
   fails = ([f"{cmp['overflow']} overflows"] if cmp["overflow"] else []) + (
       ["the outcomes changed"] if len(cmp["window_differs"]) > min(cmp["shift_counts"]) else []) + (
