@@ -65,7 +65,7 @@ def table(rows: Sequence[dict], gpu: bool) -> str:
               "| windowed | windowed / bare |", "|---|---:|---:|---:|---:|---:|---:|"]
     for r in d_rows:
       b, e = _kb_value(r["bare"], r["batch"]), _kb_value(r["explorer"], r["batch"])
-      w = _kb_value(r["windowed"], r["batch"]) if "xla_cost_donated" in r.get("windowed", {}) else None
+      w = _kb_value(r.get("windowed", {}), r["batch"])
       lines.append(f"| {r['n_walls']} {r['wall_geom']} | {r['batch']} | {b:,.1f} | {e:,.1f} "
                    f"| {e / b:.3f} | {'-' if w is None else format(w, ',.1f')} "
                    f"| {'-' if w is None else format(w / b, '.3f')} |")
@@ -137,14 +137,15 @@ def _copies(r: dict) -> str:
   return "-" if c is None else str(c["in_loop"])
 
 
-def _kb_value(r: dict, batch: int) -> float:
-  """KB per instance-step of a program compiled with its state donated."""
-  return r["xla_cost_donated"]["bytes accessed"] / batch / 1e3
+def _kb_value(r: dict, batch: int, key: str = "xla_cost_donated") -> float | None:
+  """KB per instance-step of XLA's cost model ``r[key]`` (None where it has none)."""
+  b = r.get(key, {}).get("bytes accessed")
+  return None if b is None else b / batch / 1e3
 
 
 def _kb(r: dict, batch: int) -> str:
-  b = r.get("xla_cost", {}).get("bytes accessed")
-  return "-" if b is None else f"{b / batch / 1e3:,.0f}"
+  kb = _kb_value(r, batch, "xla_cost")
+  return "-" if kb is None else f"{kb:,.0f}"
 
 
 def profile_table(p: dict) -> str:

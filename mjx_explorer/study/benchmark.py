@@ -187,7 +187,7 @@ def donated_costs(programs: Sequence[tuple[str, Callable, tuple]]) -> dict:
   copy of the state, most of it the planner's position history (32 KB per instance), which
   the cost model, counting the loop's body once, adds to the step; a run that donates, or a
   long segment, does not pay it per step. The programs are compiled, never called."""
-  return {name: bench_measure.xla_cost(prog.lower(*args).compile()) for name, prog, args in programs}
+  return {name: bench_measure.compile_program(prog, args)["xla_cost"] for name, prog, args in programs}
 
 
 def check_explorer(sc: Scene, state0: rollout.State, result: rollout.Result) -> dict:
@@ -213,13 +213,13 @@ def bench_one(sc: Scene, batch: int, repeats: int, win: Scene | None = None,
   bare, expl, *windowed = bench_measure.measure(programs, batch * sc.steps, repeats)
   del bare["out"]
   if donated:
-    donated_args = [("bare", bare_program(sc.steps, True), programs[0][1]),
-                    ("explorer", explorer_program(sc.cfg, sc.steps, True), programs[1][1])]
-    if win is not None:
-      donated_args.append(("windowed", explorer_program(win.cfg, win.steps, True), programs[2][1]))
-    for name, cost in donated_costs(donated_args).items():
-      {"bare": bare, "explorer": expl, "windowed": windowed[0] if windowed else {}}[name][
-          "xla_cost_donated"] = cost
+    entries = {"bare": bare, "explorer": expl, **({"windowed": windowed[0]} if windowed else {})}
+    donors = [bare_program(sc.steps, True), explorer_program(sc.cfg, sc.steps, True)] + (
+        [explorer_program(win.cfg, win.steps, True)] if win is not None else [])
+    costs = donated_costs([(name, prog, args) for name, prog, (_, args)
+                           in zip(entries, donors, programs)])
+    for name, cost in costs.items():
+      entries[name]["xla_cost_donated"] = cost
   check = check_explorer(sc, state, expl.pop("out"))
   if check["steps_min"] != sc.steps or check["done"]:
     print(f"WARNING: explorer did not run {sc.steps} live steps on every instance: {check}",
