@@ -509,11 +509,11 @@ class Runner:
         bar.update((k + 1) * self.segment_steps * batch)
         if on_segment is not None:
           on_segment(k)
-        if done():
-          done_at = k if done_at is None else done_at
-          if (k - done_at) * self.segment_steps * cfg.dt >= (hold or 0.0):
-            bar.update(total)
-            break
+        done_at, stop = rollout_lib.segment_stop(k, done_at, done(), self.segment_steps, cfg.dt,
+                                                 hold)
+        if stop:
+          bar.update(total)
+          break
     state = jax.tree_util.tree_map(
         lambda *xs: np.concatenate(xs, axis=0),
         *[packer.unpack([np.asarray(x) for x in p.bufs]) for p in parts])

@@ -279,6 +279,18 @@ def metrics(cfg: RolloutConfig, result: Result) -> dict[str, np.ndarray]:
   return state_metrics(result.state, cfg.dt)
 
 
+def segment_stop(k: int, done_at: int | None, all_done: bool, segment_steps: int, dt: float,
+                 hold: float | None) -> tuple[int | None, bool]:
+  """The runners' stopping rule after segment ``k`` (both backends' ``Runner.run``):
+  ``(done_at, stop)``, ``done_at`` the first segment after which every lane had its outcome
+  (None until then) and ``stop`` once they have held it for ``hold`` s (None: 0, stop at
+  once)."""
+  if not all_done:
+    return done_at, False
+  done_at = k if done_at is None else done_at
+  return done_at, (k - done_at) * segment_steps * dt >= (hold or 0.0)
+
+
 def state_metrics(state: State, dt: float, gather: Callable | None = None,
                   batch: int | None = None) -> dict[str, np.ndarray]:
   """``metrics.summarize`` of a (batched) state, then ``window_overflow``: the refreshes of the

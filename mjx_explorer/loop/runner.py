@@ -141,10 +141,9 @@ class Runner:
       state = result.state
       if result.trace is not None:
         traces.append(sharding.gather(result.trace))
-      last = False
-      if bool(np.all(sharding.gather(state.acc.done))):
-        done_at = k if done_at is None else done_at
-        last = (k - done_at) * self.segment_steps * self.cfg.dt >= (hold or 0.0)
+      done_at, last = rollout_lib.segment_stop(
+          k, done_at, bool(np.all(sharding.gather(state.acc.done))), self.segment_steps,
+          self.cfg.dt, hold)
       on_segment(k, last)
       if last:
         break
