@@ -10,6 +10,7 @@ from mjx_explorer import params as params_lib
 from mjx_explorer.planning import select
 from mjx_explorer.world import fields as fields_lib
 from mjx_explorer.world import robot as robot_lib
+from mjx_explorer.world import scene as scene_lib
 
 
 def world_help(f: fields_lib.WorldField) -> str:
@@ -27,6 +28,9 @@ def add(p: argparse.ArgumentParser) -> None:
   p.add_argument("--peg", default="capsule", choices=list(robot_lib.PEG_SHAPES),
                  help="the peg's collision shape: capsule, or prism (the paper's flat-ended "
                       "cylinder as a convex mesh; docs/FIDELITY.md H12)")
+  p.add_argument("--cone", default="pyramidal", choices=list(scene_lib.CONES),
+                 help="MuJoCo's friction cone: pyramidal (MuJoCo's default) or elliptic "
+                      "(isotropic; MJX and MuJoCo C agree under it: docs/FIDELITY.md H15)")
   p.add_argument("--planner", default="paper", choices=select.RUN_CHOICES,
                  help="; ".join(f"{e.name}: {e.help}" for e in select.TABLE if e.run)
                       + " (default paper)")

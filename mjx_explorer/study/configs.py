@@ -22,6 +22,7 @@ from mjx_explorer.loop import differentiable
 from mjx_explorer.planning import select
 from mjx_explorer.world import limits
 from mjx_explorer.world import robot as robot_lib
+from mjx_explorer.world import scene as scene_lib
 from mjx_explorer.world import fields as fields_lib
 
 ROBOTS = ("panda", "peg")
@@ -94,6 +95,11 @@ WINDOW: user_input.Schema = {
     "window_every": Field("int", 20, lo=1, unit="control steps between refreshes")}
 """The wall window of the scene (``scene.SceneConfig.window``/``window_every``)."""
 
+CONE = Field("choice", "pyramidal", choices=scene_lib.CONES,
+             unit="MuJoCo's friction cone; elliptic: isotropic, and MJX and MuJoCo C agree "
+                  "under it (docs/FIDELITY.md H15)")
+"""The scene's friction cone (``scene.SceneConfig.cone``)."""
+
 SWEEP: user_input.Schema = {
     "name": Field("str", None, absent="the file's stem"), "seed": Field("int", 0, lo=0),
     "instances": Field("int", REQUIRED, lo=1),
@@ -105,6 +111,7 @@ SWEEP: user_input.Schema = {
     "duration": Field("num", 60.0, positive=True, unit="s", **_DURATION),
     "planner": Field("choice", "paper", choices=select.NAMES),
     "backend": backend_field(),
+    "cone": CONE,
     "out": Field("str", None, what="a folder path", nonempty=True, absent="runs/<name>"),
     **WINDOW,
     "params": Field("table", {}), "grid": Field("table", {}), "random": Field("table", {}),
@@ -204,6 +211,7 @@ class SweepConfig:
   window_every: int = 20
   backend: str = "mjx"
   peg: str = "capsule"
+  cone: str = "pyramidal"
 
   @property
   def n_chunks(self) -> int:
@@ -241,7 +249,9 @@ class SweepConfig:
             # likewise: absent means MJX, the backend of every earlier sweep
             **({"backend": self.backend} if self.backend != "mjx" else {}),
             # and absent means the capsule peg of every earlier sweep
-            **({"peg": self.peg} if self.peg != "capsule" else {})}
+            **({"peg": self.peg} if self.peg != "capsule" else {}),
+            # and absent means MuJoCo's pyramidal cone of every earlier sweep
+            **({"cone": self.cone} if self.cone != "pyramidal" else {})}
 
   @property
   def hash(self) -> str:
@@ -291,7 +301,7 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
       c["duration"], c["out"] or f"runs/{name}", tuple(fixed.items()), grid, rand,
       world["mazes"], world["lateral"], world["heading"], source, c["planner"],
       window=c["window"], window_every=c["window_every"], backend=c["backend"], peg=c["peg"],
-      **{k: world[k] for k in WORLD_KEYS})
+      cone=c["cone"], **{k: world[k] for k in WORLD_KEYS})
 
 
 def load_sweep(path: str | Path) -> SweepConfig:

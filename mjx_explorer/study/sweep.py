@@ -143,7 +143,7 @@ def scene_config(config: SweepConfig, planned):
   """The one scene whose wall and clutter slots hold every instance's maze."""
   try:
     return instances_lib.scene_for([p.instance for p in planned], robot=config.robot,
-                                   peg=config.peg,
+                                   peg=config.peg, cone=config.cone,
                                    window=config.window, window_every=config.window_every,
                                    window_label=f"{config.source}: window")
   except maze_lib.MazeError as err:

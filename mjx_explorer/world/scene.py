@@ -62,6 +62,9 @@ PEG_CLEARANCE = fields_lib.FLOOR_GAP
 FLOOR_BIT = 2
 """Collision bit of the floor: its contype and the peg's conaffinity (walls and screws lack it)."""
 
+CONES = ("pyramidal", "elliptic")
+"""MuJoCo's friction cones (``<option cone=...>``; ``SceneConfig.cone``)."""
+
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
   """Static (shape-defining) scene options; one compiled program per config.
@@ -83,6 +86,13 @@ class SceneConfig:
       peg): True where an instance sets ``floor_gap`` (``instances.scene_for``).
     peg: the peg's collision shape, ``"capsule"`` (the default) or ``"prism"`` (the paper's
       flat-ended cylinder as a convex mesh; ``robot.PEG_SHAPES``).
+    cone: MuJoCo's friction cone, ``"pyramidal"`` (MuJoCo's default, and every result
+      before 2026-12-25) or ``"elliptic"`` (``CONES``). The pyramid's friction limit depends
+      on the direction of slip relative to the contact's tangent frame (up to a factor of
+      sqrt 2), and MJX and MuJoCo C choose different tangent frames for the same contact
+      (the peg on the floor: MJX the world's y axis, C the peg's tilt), so under the pyramid
+      the two engines part in sliding contact; the elliptic cone is isotropic and they agree
+      (docs/FIDELITY.md H15, docs/bench/cone_onestep.json).
   """
 
   robot: str = "panda"
@@ -96,8 +106,11 @@ class SceneConfig:
   window_every: int = 20
   floor: bool = False
   peg: str = "capsule"
+  cone: str = "pyramidal"
 
   def __post_init__(self):
+    if self.cone not in CONES:
+      raise ValueError(f"cone: {self.cone!r}; choose one of {', '.join(CONES)}")
     if self.window < 0 or self.window_every < 1:
       raise ValueError(f"window: needs window >= 0 and window_every >= 1, got "
                        f"{self.window} and {self.window_every}")
@@ -171,7 +184,7 @@ def mjcf(config: SceneConfig) -> str:
   return f"""<mujoco model="mjx_explorer_{config.robot}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{config.timestep}" iterations="{config.solver_iterations}"
-          ls_iterations="{config.ls_iterations}">
+          ls_iterations="{config.ls_iterations}" cone="{config.cone}">
     <flag eulerdamp="disable"/>
   </option>
   {robot_lib.DEFAULTS_XML.format(armature=robot_lib.ARMATURE, contact=contact.defaults_xml())}
