@@ -267,7 +267,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
   out.mkdir(parents=True, exist_ok=True)
   result = {"maze": args.maze, "robot": args.robot, "planner": args.planner,
-            "backend": args.backend,
+            "backend": args.backend, "cone": args.cone,
             "optimal_length": geometry.length,
             "contact": fields_lib.contact_values(**instances[0].contact),
             "world": instances[0].world,

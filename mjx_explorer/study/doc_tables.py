@@ -452,6 +452,26 @@ def bench_c_summary(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+def backend_diverge(root: Path, meta: Mapping) -> str:
+  """One instance on both engines (scripts/backend_diverge.py --json, ``meta["data"]`` as
+  ``label=run.json, ...``): each engine's outcome, when the two TCP paths first part by
+  0.1 and 1 mm, and the one step from MJX's own states in peg contact (``--mjx-onestep``:
+  MuJoCo C's TCP acceleration along the slide minus MJX's, at the scene's iterations)."""
+  from mjx_explorer.loop import metrics  # noqa: PLC0415
+  outcome = lambda code: metrics.OUTCOMES[int(code)]  # "error": the 60 N abort
+  lines = ["| run | MJX outcome | MuJoCo C outcome | paths part by 0.1 mm at (s) | by 1 mm at (s) | "
+           "one step, C minus MJX: median (m/s^2) | states over 1e-2 m/s^2 |",
+           "|---|---|---|---:|---:|---:|---:|"]
+  for label, path in inputs.labelled(root, meta):
+    d = inputs.read_json(path)
+    one = next(v for k, v in d["mjx_onestep"].items() if k.startswith("c_minus_mjx_it"))
+    lines.append(f"| {label} | {outcome(d['mjx_metrics']['outcome'])} | "
+                 f"{outcome(d['c_metrics']['outcome'])} | {d['part']['0.0001']:.2f} | "
+                 f"{d['part']['0.001']:.2f} | {one['median']:.1e} | "
+                 f"{100 * one['frac_over_1e-2']:.0f} % of {d['mjx_onestep']['states']} |")
+  return "\n".join(lines)
+
+
 WHOLE = {"bench-section"}
 """Kinds whose renderer returns the whole marked section (their script's own format)."""
 
@@ -512,6 +532,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "bench-job-log": bench_job_log,
     "bench-settle": bench_settle,
     "bench-c-summary": bench_c_summary,
+    "backend-diverge": backend_diverge,
     "fidelity-candidates": _fidelity("candidates_kind"),
     "fidelity-effects": _fidelity("effects_kind"),
     "sweep-effects": _fidelity("sweep_effects"),

@@ -72,7 +72,8 @@ def scene_of(man: dict, config: SweepConfig) -> scene_lib.SceneConfig:
                                window_every=config.window_every,  # a windowed sweep's too
                                floor=bool(s.get("floor", False)),
                                wall_geom=s.get("wall_geom", "capsule"),  # box: clutter
-                               peg=s.get("peg", "capsule"))
+                               peg=s.get("peg", "capsule"),
+                               cone=s.get("cone", "pyramidal"))  # absent: MuJoCo's default
 
 
 def check_provenance(spec: str, man_path: Path, config: SweepConfig, row: dict[str, str],

@@ -234,7 +234,8 @@ def manifest(config: SweepConfig, scene, dim: int = 2) -> dict:
           "scene": {"robot": scene.robot, "n_walls": scene.n_walls, "n_clutter": scene.n_clutter,
                     **({"floor": True} if scene.floor else {}),
                     **({"wall_geom": scene.wall_geom} if scene.wall_geom != "capsule" else {}),
-                    **({"peg": scene.peg} if scene.peg != "capsule" else {})},
+                    **({"peg": scene.peg} if scene.peg != "capsule" else {}),
+                    **({"cone": scene.cone} if scene.cone != "pyramidal" else {})},
           "columns": list(columns(dim)), "devices": devices(),
           "inputs": integrity.inputs(config.to_dict())}
 
