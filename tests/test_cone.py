@@ -15,6 +15,7 @@ import pytest
 from mujoco import mjx
 
 import one_line
+import scene_options
 from mjx_explorer import cli
 from mjx_explorer.study import configs
 from mjx_explorer.study import instances as instances_lib
@@ -99,12 +100,6 @@ def test_the_cone_changes_the_simulation(steps):
     assert int(mjx.put_model(mc).opt.cone) == int(want)
 
 
-def _write(tmp_path, text: str):
-  path = tmp_path / f"c{abs(hash(text))}.toml"
-  path.write_text(text)
-  return path
-
-
 BASE = 'instances = 2\nrobot = "peg"\nduration = 1.0\n[world]\nmazes = ["l_corner"]\n'
 
 
@@ -112,9 +107,9 @@ def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_pa
   from mjx_explorer.study import replay  # noqa: PLC0415
   from mjx_explorer.study import results  # noqa: PLC0415
   from mjx_explorer.study import sweep  # noqa: PLC0415
-  plain = configs.load_sweep(_write(tmp_path, BASE))
+  plain = configs.load_sweep(scene_options.write_config(tmp_path, BASE))
   assert plain.cone == "pyramidal" and "cone" not in plain.to_dict()  # earlier hashes hold
-  ell = configs.load_sweep(_write(tmp_path, 'cone = "elliptic"\n' + BASE))
+  ell = configs.load_sweep(scene_options.write_config(tmp_path, 'cone = "elliptic"\n' + BASE))
   assert ell.to_dict()["cone"] == "elliptic" and ell.hash != plain.hash
   for config in (plain, ell):
     scene = sweep.scene_config(config, sweep.plan(config))
@@ -122,7 +117,7 @@ def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_pa
     man = results.manifest(config, scene)
     assert ("cone" in man["scene"]) is (config.cone != "pyramidal")
     assert replay.scene_of(man, config) == scene
-  bad = _write(tmp_path, 'cone = "round"\n' + BASE)
+  bad = scene_options.write_config(tmp_path, 'cone = "round"\n' + BASE)
   one_line.assert_one_line(cli.main, ["sweep", str(bad), "--out", str(tmp_path / "o")], "cone",
                            capsys)
   assert not (tmp_path / "o").exists()
@@ -131,16 +126,7 @@ def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_pa
 def test_run_takes_the_cone_and_refuses_an_unknown_one(tmp_path, capsys, monkeypatch):
   one_line.assert_one_line(cli.main, ["run", "--robot", "peg", "--cone", "round",
                                       "--out", str(tmp_path / "o")], "--cone", capsys)
-  seen = {}
-
-  class Stop(Exception):
-    pass
-
-  def scene_for(instances, **options):  # records the scene run asks for, then stops
-    seen.update(options)
-    raise Stop
-  monkeypatch.setattr(instances_lib, "scene_for", scene_for)
-  with pytest.raises(Stop):
-    cli.main(["run", "--robot", "peg", "--cone", "elliptic", "--maze", "l_corner", "--no-plot",
-              "--quiet", "--out", str(tmp_path / "p")])
+  seen = scene_options.run_scene_options(
+      ["--robot", "peg", "--cone", "elliptic", "--maze", "l_corner", "--no-plot", "--quiet",
+       "--out", str(tmp_path / "p")], monkeypatch)
   assert seen["cone"] == "elliptic"

@@ -17,6 +17,7 @@ import pytest
 
 import one_line
 import peg_batch
+import scene_options
 from mjx_explorer import cli
 from mjx_explorer import params as params_lib
 from mjx_explorer.study import configs
@@ -109,16 +110,10 @@ def test_a_sweep_config_reaches_the_scene_and_refuses_an_unknown_shape(tmp_path,
   assert config.peg == "prism" and config.to_dict()["peg"] == "prism"
   planned = sweep.plan(config)
   assert sweep.scene_config(config, planned).peg == "prism"
-  assert "peg" not in configs.load_sweep(_write(tmp_path, text.replace('peg = "{peg}"\n', ""))).to_dict()
-  bad = _write(tmp_path, text.format(peg="cone"))
+  assert "peg" not in configs.load_sweep(scene_options.write_config(tmp_path, text.replace('peg = "{peg}"\n', ""))).to_dict()
+  bad = scene_options.write_config(tmp_path, text.format(peg="cone"))
   one_line.assert_one_line(cli.main, ["sweep", str(bad), "--out", str(tmp_path / "o")], "peg", capsys)
   assert not (tmp_path / "o").exists()
-
-
-def _write(tmp_path, text: str):
-  path = tmp_path / f"c{abs(hash(text))}.toml"
-  path.write_text(text)
-  return path
 
 
 @pytest.mark.parametrize("shape", robot_lib.PEG_SHAPES)
@@ -129,7 +124,7 @@ def test_the_manifest_records_the_shape_and_a_replay_compiles_it(shape, tmp_path
   from mjx_explorer.study import results  # noqa: PLC0415
   text = (f'instances = 2\nrobot = "peg"\nduration = 1.0\npeg = "{shape}"\n'
           '[world]\nmazes = ["l_corner"]\n')
-  config = configs.load_sweep(_write(tmp_path, text))
+  config = configs.load_sweep(scene_options.write_config(tmp_path, text))
   scene = sweep.scene_config(config, sweep.plan(config))
   man = results.manifest(config, scene)
   assert ("peg" in man["scene"]) is (shape != "capsule")
@@ -140,16 +135,7 @@ def test_run_takes_the_shape_and_refuses_an_unknown_one(tmp_path, capsys, monkey
   one_line.assert_one_line(cli.main, ["run", "--robot", "peg", "--peg", "cone",
                                       "--out", str(tmp_path / "o")], "--peg", capsys)
   assert not (tmp_path / "o").exists()
-  seen = {}
-
-  class Stop(Exception):
-    pass
-
-  def scene_for(instances, **options):  # records the scene run asks for, then stops
-    seen.update(options)
-    raise Stop
-  monkeypatch.setattr(instances_lib, "scene_for", scene_for)
-  with pytest.raises(Stop):
-    cli.main(["run", "--robot", "peg", "--peg", "prism", "--maze", "l_corner", "--no-plot",
-              "--quiet", "--out", str(tmp_path / "p")])
+  seen = scene_options.run_scene_options(
+      ["--robot", "peg", "--peg", "prism", "--maze", "l_corner", "--no-plot", "--quiet",
+       "--out", str(tmp_path / "p")], monkeypatch)
   assert seen["peg"] == "prism" and seen["robot"] == "peg"
