@@ -92,7 +92,7 @@ class SceneConfig:
       sqrt 2), and MJX and MuJoCo C choose different tangent frames for the same contact
       (the peg on the floor: MJX the world's y axis, C the peg's tilt), so under the pyramid
       the two engines part in sliding contact; the elliptic cone is isotropic and they agree
-      (docs/FIDELITY.md H15, docs/bench/cone_onestep.json).
+      (docs/FIDELITY.md H15 and M15; tests/test_cone.py).
   """
 
   robot: str = "panda"
