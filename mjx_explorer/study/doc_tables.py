@@ -545,6 +545,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "tune-compare": _tune_compare("compare_kind"),
     "tune-gradient-quality": _tune_compare("quality_kind"),
     "window-equivalence": _equivalence("runs_table"),
+    "backend-equivalence": _equivalence("backend_table"),
 }
 
 

@@ -322,6 +322,39 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 # ------------------------------------------------------------------ the documents' table
 
 
+def backend_table(root: Path, meta) -> str:
+  """docs/BENCHMARKS.md's table of the C backend's equivalence sweep from its committed
+  results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...``: each run's
+  outcomes, the outcomes changed against MJX, the largest metric differences over the
+  robust instances against the shifts' (``metric_rows``), and the verdict of ``passed``."""
+  from mjx_explorer.study import table_inputs  # noqa: PLC0415
+  paths = dict(table_inputs.labelled(root, meta))
+  missing = [r for r in BACKEND_RUNS if r not in paths]
+  if missing:
+    raise ValueError(f"{meta.get('name', 'backend-equivalence')}: data: no {', '.join(missing)}= "
+                     "(give mjx=, c=, shift+= and shift-=)")
+  tables = {r: results.read_table(paths[r]) for r in BACKEND_RUNS}
+  cmp = backend_compare(tables)
+  t = {k: _sorted(v) for k, v in tables.items()}
+  names = sorted({str(o) for v in t.values() for o in v["outcome"]})
+  lines = ["| run | " + " | ".join(names) + " | outcomes changed against MJX |",
+           "|---|" + "---:|" * (len(names) + 1)]
+  for r in BACKEND_RUNS:
+    counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
+    changed = "-" if r == "mjx" else str(int(np.sum(t[r]["outcome"] != t["mjx"]["outcome"])))
+    lines.append(f"| {r} | {counts} | {changed} |")
+  lines += ["", f"Rounding-sensitive instances (MJX's outcome changes under a shift): "
+            f"{len(cmp['sensitive'])}; the C backend changes {len(cmp['window_differs'])}, "
+            f"{len(cmp['robust_differs'])} of them on instances no shift changes.", "",
+            f"Largest difference from MJX over the {cmp['complete']} instances every run "
+            "completes and no shift changes:", "",
+            "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |",
+            "|---|---:|---:|---:|---|", metric_rows(cmp), "",
+            f"The criterion (`study.equivalence.passed`, the wall window's): "
+            f"**{'PASS' if passed(cmp) else 'FAIL'}**."]
+  return "\n".join(lines)
+
+
 QUANTILES = (50, 90, 99, 100)
 """The quantiles of |run - full| the documents' table lists (100: the criterion's maximum)."""
 
