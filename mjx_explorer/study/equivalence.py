@@ -324,22 +324,26 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 
 def backend_table(root: Path, meta) -> str:
   """docs/BENCHMARKS.md's table of the C backend's equivalence sweep from its committed
-  results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...``: each run's
+  results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...`` (where one
+  shift is missing, ``meta["missing"]`` says why, the other stands in for both): each run's
   outcomes, the outcomes changed against MJX, the largest metric differences over the
   robust instances against the shifts' (``metric_rows``), and the verdict of ``passed``."""
   from mjx_explorer.study import table_inputs  # noqa: PLC0415
   paths = dict(table_inputs.labelled(root, meta))
-  missing = [r for r in BACKEND_RUNS if r not in paths]
-  if missing:
-    raise ValueError(f"{meta.get('name', 'backend-equivalence')}: data: no {', '.join(missing)}= "
-                     "(give mjx=, c=, shift+= and shift-=)")
-  tables = {r: results.read_table(paths[r]) for r in BACKEND_RUNS}
+  shifts = [r for r in ("shift+", "shift-") if r in paths]
+  if "mjx" not in paths or "c" not in paths or not shifts:
+    raise ValueError(f"{meta.get('name', 'backend-equivalence')}: data: give mjx=, c= and "
+                     "shift+= or shift-= (results.csv or .csv.gz)")
+  tables = {r: results.read_table(paths[r]) for r in ("mjx", "c", *shifts)}
+  runs = ["mjx", "c", *shifts]
+  if len(shifts) == 1:  # the other shift's folder is missing: this one stands in for both
+    tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
   cmp = backend_compare(tables)
   t = {k: _sorted(v) for k, v in tables.items()}
   names = sorted({str(o) for v in t.values() for o in v["outcome"]})
   lines = ["| run | " + " | ".join(names) + " | outcomes changed against MJX |",
            "|---|" + "---:|" * (len(names) + 1)]
-  for r in BACKEND_RUNS:
+  for r in runs:
     counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
     changed = "-" if r == "mjx" else str(int(np.sum(t[r]["outcome"] != t["mjx"]["outcome"])))
     lines.append(f"| {r} | {counts} | {changed} |")
@@ -351,7 +355,10 @@ def backend_table(root: Path, meta) -> str:
             "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |",
             "|---|---:|---:|---:|---|", metric_rows(cmp), "",
             f"The criterion (`study.equivalence.passed`, the wall window's): "
-            f"**{'PASS' if passed(cmp) else 'FAIL'}**."]
+            f"**{'PASS' if passed(cmp) else 'FAIL'}**"
+            + (f", with {shifts[0]} standing in for both shifts "
+               f"({meta.get('missing', 'the other is missing')})" if len(shifts) == 1 else "")
+            + "."]
   return "\n".join(lines)
 
 
