@@ -148,3 +148,26 @@ def test_documents_table_counts_changes_and_says_when_one_shift_stands_in(tmp_pa
 def test_documents_table_names_what_its_data_lacks(tmp_path):
   with pytest.raises(ValueError, match="give full=, window= and shift"):
     weq.runs_table(tmp_path, {"name": "t", "data": "full=a.csv, window=b.csv"})
+
+
+def test_backend_table_counts_the_c_backends_changes_against_mjx(tmp_path):
+  """The C backend's table (``backend_table``): MJX is the reference, C the variant, held to
+  the shifts; one shift may stand in for both."""
+  runs = {"mjx": _table(FULL, [10.0, 20.0, 5.0, 8.0]),
+          "c": _table(["success"] * 4, [10.0, 20.15, 5.0, 8.0]),
+          "shift-": _table(["error", "success", "error", "success"], [10.0, 19.8, 5.0, 8.0]),
+          "shift+": _table(["success", "success", "error", "error"], [10.0, 20.5, 5.0, 8.0])}
+  for name, table in runs.items():
+    _write(tmp_path / f"{name}.csv", table)
+  data = lambda names: ", ".join(f"{n}={n}.csv" for n in names)  # noqa: E731
+  both = weq.backend_table(tmp_path, {"data": data(["mjx", "c", "shift+", "shift-"])})
+  # C changes instance 2 (error -> success); each shift changes one other instance.
+  assert "| c | 0 | 4 | 1 |" in both and "| mjx | 1 | 3 | - |" in both
+  assert "| shift+ | 2 | 2 | 1 |" in both and "**PASS**" in both and "standing in" not in both
+  one = weq.backend_table(tmp_path, {"data": data(["mjx", "c", "shift-"]), "missing": "stopped"})
+  assert "standing in for both shifts (stopped)" in one and "shift+" not in one.split("Rounding")[0]
+  # C moving instance 1's CT by 0.3 s is beyond the -1 um shift's 0.2 s (the tolerance 0.05).
+  _write(tmp_path / "c.csv", _table(["success"] * 4, [10.0, 20.3, 5.0, 8.0]))
+  assert "**FAIL**" in weq.backend_table(tmp_path, {"data": data(["mjx", "c", "shift-"])})
+  with pytest.raises(ValueError, match="give mjx=, c= and"):
+    weq.backend_table(tmp_path, {"name": "t", "data": "mjx=mjx.csv, shift-=shift-.csv"})
