@@ -244,8 +244,9 @@ def cmd_run(args: argparse.Namespace) -> int:
   v = float(param_sets[0].v_explore)
   duration = (instances_lib.time_limit(geometry.length, v) if args.duration is None
               else args.duration)
-  scene_cfg = instances_lib.scene_for(instances, robot=args.robot, peg=args.peg, cone=args.cone, window=args.window,
-                                      window_every=args.window_every, window_label="--window")
+  scene_cfg = instances_lib.scene_for(instances, robot=args.robot, peg=args.peg, cone=args.cone,
+                                      window=args.window, window_every=args.window_every,
+                                      window_label="--window")
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
   if args.backend == "c" and args.window:
     raise UserError("--backend c: the C models hold every wall; --window is MJX's (drop it)")
