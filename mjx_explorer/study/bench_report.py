@@ -314,6 +314,8 @@ def report(run: argparse.Namespace, env: dict, command: str, rows: Sequence[dict
            f"{'perturbed' if run.perturb else 'centred'} starts"
            + (f", settled for {run.settle:g} s of exploration first (timed from contact)"
               if getattr(run, "settle", 0) else "")
+           + (f"; the {run.cone} friction cone" if getattr(run, "cone", "pyramidal") != "pyramidal"
+              else "")
            + f"; {run.repeats} timed rounds after a warm-up")
   for key, title, body in blocks:
     write_section(write, key, section(key, title, env, command, setup, body))

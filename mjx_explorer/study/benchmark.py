@@ -113,10 +113,10 @@ class Scene:
 
   def __init__(self, robot: str, wall_geom: str, mazes: Sequence[str], steps: int,
                perturb: bool, planner: str = "paper", window: int = 0, window_every: int = 20,
-               settle: float = 0.0):
+               settle: float = 0.0, cone: str = "pyramidal"):
     insts = instances(mazes, perturb)
     self.scene = instances_lib.scene_for(insts, robot=robot, wall_geom=wall_geom,
-                                         window=window, window_every=window_every)
+                                         window=window, window_every=window_every, cone=cone)
     # One block of exactly `steps`: the while_loop runs once; the time limit never fires.
     self.cfg = rollout.RolloutConfig(scene=self.scene, duration=3600.0, trace_every=0,
                                      block=steps, planner=planner)
@@ -252,9 +252,9 @@ def sizes(args: argparse.Namespace) -> list[dict]:
     for target in args.maze_sizes:
       path, n = bench_window.size_maze(target, Path(folder))
       geom = args.wall_geom[0]
-      full = Scene(args.robot, geom, [str(path)], args.steps, False, args.planner)
+      full = Scene(args.robot, geom, [str(path)], args.steps, False, args.planner, cone=args.cone)
       win = Scene(args.robot, geom, [str(path)], args.steps, False, args.planner,
-                  args.window or 8, args.window_every)
+                  args.window or 8, args.window_every, cone=args.cone)
       r = bench_one(full, args.size_batch, args.repeats, win)
       r.update(maze_walls=n, target_walls=target)
       out.append(r)
@@ -396,6 +396,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
   p.add_argument("--donated-cost", action="store_true",
                  help="also compile each program with its state donated (never run) for XLA's "
                       "cost model without the loop's one-time copy of the state")
+  p.add_argument("--cone", default="pyramidal", choices=list(scene_lib.CONES),
+                 help="the scenes' friction cone (SceneConfig.cone; docs/FIDELITY.md M15)")
   p.add_argument("--settle", type=float, default=0.0, metavar="S",
                  help="explore S seconds (untimed) before timing, so that the timed steps start "
                       "in contact as a sweep's do (default 0: from the starts, in free space)")
@@ -464,9 +466,10 @@ def main(argv: Sequence[str] | None = None) -> int:
       continue
     t0 = time.perf_counter()
     sc = Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner,
-               settle=args.settle)
+               settle=args.settle, cone=args.cone)
     win = (Scene(args.robot, geom, args.mazes, args.steps, args.perturb, args.planner,
-                 args.window, args.window_every, settle=args.settle) if args.window else None)
+                 args.window, args.window_every, settle=args.settle, cone=args.cone)
+           if args.window else None)
     travel = (args.steps * sc.cfg.dt + args.settle) * float(sc.params.v_explore)
     if travel >= 0.5 * sc.shortest:
       print(f"WARNING: {args.steps} steps travel {travel:.3f} m, close to the shortest maze "
