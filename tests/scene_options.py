@@ -4,7 +4,7 @@ config file written for one test, and the options ``run`` gives ``instances.scen
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 import pytest
 
@@ -23,9 +23,9 @@ class _Stop(Exception):
   pass
 
 
-def run_scene_options(argv: Sequence[str], monkeypatch) -> dict:
-  """The keyword options ``cli.main(["run", *argv])`` passes to ``scene_for``; stops there,
-  before any compile."""
+def scene_options_of(call: Callable[[], Any], monkeypatch) -> dict:
+  """The keyword options ``call()`` passes to ``instances.scene_for``; stops there, before
+  any compile."""
   seen = {}
 
   def scene_for(instances, **options):
@@ -33,5 +33,10 @@ def run_scene_options(argv: Sequence[str], monkeypatch) -> dict:
     raise _Stop
   monkeypatch.setattr(instances_lib, "scene_for", scene_for)
   with pytest.raises(_Stop):
-    cli.main(["run", *argv])
+    call()
   return seen
+
+
+def run_scene_options(argv: Sequence[str], monkeypatch) -> dict:
+  """The keyword options ``cli.main(["run", *argv])`` passes to ``scene_for``."""
+  return scene_options_of(lambda: cli.main(["run", *argv]), monkeypatch)

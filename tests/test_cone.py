@@ -130,3 +130,14 @@ def test_run_takes_the_cone_and_refuses_an_unknown_one(tmp_path, capsys, monkeyp
       ["--robot", "peg", "--cone", "elliptic", "--maze", "l_corner", "--no-plot", "--quiet",
        "--out", str(tmp_path / "p")], monkeypatch)
   assert seen["cone"] == "elliptic"
+
+
+def test_the_benchmark_takes_the_cone(monkeypatch, capsys):
+  from mjx_explorer.study import benchmark  # noqa: PLC0415
+  assert benchmark.parse_args(["--cone", "elliptic"]).cone == "elliptic"
+  assert one_line.exit_code(benchmark.parse_args, ["--cone", "round"]) == 2
+  assert "--cone" in capsys.readouterr().err
+  seen = scene_options.scene_options_of(
+      lambda: benchmark.Scene("peg", "capsule", ["l_corner"], 10, False, cone="elliptic"),
+      monkeypatch)
+  assert seen["cone"] == "elliptic"
