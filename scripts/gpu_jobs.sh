@@ -33,7 +33,8 @@ for job in "$@"; do
     bench) python3 scripts/benchmark.py --robot panda --batch "$BENCH_BATCH" --steps 500 \
              --repeats 2 --wall-geom capsule --mujoco-c -1 --mujoco-c-max-batch 16384 \
              --window "${BENCH_WINDOW:-16}" --settle "${BENCH_SETTLE:-0}" ${BENCH_SETTLE:+--perturb} --donated-cost \
-             --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)${BENCH_SETTLE:+, settled ${BENCH_SETTLE} s}" \
+             --cone "${BENCH_CONE:-pyramidal}" \
+             --write docs/BENCHMARKS.md --label "GPU (1x $GPU_NAME)${BENCH_SETTLE:+, settled ${BENCH_SETTLE} s}${BENCH_CONE:+, $BENCH_CONE cone}" \
              --json "$OUT/bench.json" && cp docs/BENCHMARKS.md "$OUT/BENCHMARKS.md" ;;
     bench_sizes) python3 scripts/benchmark.py --robot panda --batch "" --steps 500 \
              --repeats 2 --wall-geom capsule --window "${BENCH_WINDOW:-16}" --maze-sizes "${SIZES:-10,40,160,640}" \
