@@ -15,7 +15,6 @@ for bit, the 1-minute load average before each round.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import shlex
@@ -47,7 +46,7 @@ def main(argv=None) -> int:
   p.add_argument("--json", type=Path, default=None)
   args = p.parse_args(argv)
   sc = bb.make_scene(bb.parse_args(["--steps", str(args.steps)]), 0)
-  cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps, backend="c")
+  cfg = bb.c_config(sc)
   cases = {}
   for batch in [int(b) for b in args.batch.split(",") if b]:
     worlds, state = sc.batch(batch)

@@ -24,7 +24,6 @@ over rounds is reported beside the median, and the 1-minute load average before 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import shlex
@@ -61,7 +60,7 @@ def main(argv=None) -> int:
   p.add_argument("--json", type=Path, default=None)
   args = p.parse_args(argv)
   sc = bb.make_scene(bb.parse_args(["--steps", str(args.steps)]), 0)
-  cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps, backend="c")
+  cfg = bb.c_config(sc)
   cases = {}
   for batch in (16, 32, 64):
     worlds, state = sc.batch(batch)

@@ -48,6 +48,7 @@ import numpy as np
 from mjx_explorer.study import bench_report
 from mjx_explorer.study import benchmark
 from mjx_explorer.loop import backend_c
+from mjx_explorer.loop import rollout
 from mjx_explorer.study import summary as summary_lib
 from mjx_explorer.world import robot as robot_lib
 
@@ -64,14 +65,19 @@ def cpu_name() -> str:
   return bench_report.platform.processor() or bench_report.platform.machine()
 
 
+def c_config(sc: benchmark.Scene) -> rollout.RolloutConfig:
+  """The C backend's rollout config of one timed call of ``sc``: one block of its steps."""
+  return dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps,
+                             backend="c")
+
+
 class CExplorer:
   """(c) and (d) on one batch: the C-backend runner, its C batch, the empty-call probe;
   with ``parts`` > 1, (e): the runner pipelined in that many parts, one C batch each."""
 
   def __init__(self, sc: benchmark.Scene, batch: int, nthread: int, parts: int = 1):
     self.steps = sc.steps
-    cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps,
-                              backend="c")
+    cfg = c_config(sc)
     self.runner = backend_c.Runner(cfg, segment=cfg.duration, nthread=nthread, timing=True,
                                    parts=parts)
     self.worlds, state = sc.batch(batch)

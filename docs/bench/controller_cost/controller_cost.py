@@ -22,7 +22,6 @@ metrics and final JAX state say whether a change kept the numbers bit for bit.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
 import json
 import os
@@ -99,7 +98,7 @@ def mjx_programs(batch: int, steps: int) -> dict:
 
 def c_steps(batches, steps: int, rounds: int, calls: int, threads: int) -> dict:
   sc = bb.make_scene(bb.parse_args(["--steps", str(steps)]), 0)
-  cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps, backend="c")
+  cfg = bb.c_config(sc)
   out, probes = {}, {}
   for batch in batches:
     worlds, state = sc.batch(batch)

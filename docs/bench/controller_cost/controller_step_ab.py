@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import hashlib
 import json
 import os
@@ -149,7 +148,7 @@ def main(argv=None) -> int:
   p.add_argument("--json", type=Path, default=None)
   args = p.parse_args(argv)
   sc = bb.make_scene(bb.parse_args(["--steps", str(args.steps)]), 0)
-  cfg = dataclasses.replace(sc.cfg, duration=sc.steps * sc.cfg.dt, block=sc.steps, backend="c")
+  cfg = bb.c_config(sc)
   variants = args.variants.split(",")
   batches = [int(b) for b in args.batch.split(",")]
   probes, out = {}, {}
