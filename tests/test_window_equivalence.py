@@ -94,8 +94,14 @@ def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
   one_line.assert_one_line(main, argv, flag, capsys)
 
 
-def test_runs_flag_names_only_the_four_runs(capsys):
-  one_line.assert_one_line(weq.window_main, ["x.toml", "--runs", "shift_plus"], "--runs", capsys)
+@pytest.mark.parametrize("main", [weq.window_main, weq.backend_main])
+def test_runs_flag_names_only_the_four_runs(main, capsys):
+  one_line.assert_one_line(main, ["x.toml", "--runs", "shift_plus"], "--runs", capsys)
+
+
+def test_chosen_runs_keep_the_studys_order():
+  assert weq.chosen_runs(None, weq.BACKEND_RUNS) == list(weq.BACKEND_RUNS)
+  assert weq.chosen_runs(["shift-", "mjx"], weq.BACKEND_RUNS) == ["mjx", "shift-"]
 
 
 def _write(path, table):

@@ -238,14 +238,23 @@ def shifted(base, shift: float, **fields) -> dict:
           "shift-": dataclasses.replace(base, window=0, lateral=(lo - shift, hi - shift), **fields)}
 
 
+def chosen_runs(asked: Sequence[str] | None, known: Sequence[str]) -> list[str]:
+  """The runs ``--runs`` asks for, in ``known``'s order (all of them when not given).
+
+  Raises:
+    UserError: ``--runs: 'x' is not one of ...``.
+  """
+  unknown = sorted(set(asked or ()) - set(known))
+  if unknown:
+    raise UserError(f"--runs: {unknown[0]!r} is not one of {', '.join(known)}")
+  return [r for r in known if not asked or r in asked]
+
+
 def cmd_window(args) -> int:
   if args.window < 1 or args.window_every < 1:
     flag = "--window" if args.window < 1 else "--window-every"
     raise UserError(f"{flag}: give a positive count")
-  runs = args.runs or RUNS
-  unknown = sorted(set(runs) - set(RUNS))
-  if unknown:
-    raise UserError(f"--runs: {unknown[0]!r} is not one of {', '.join(RUNS)}")
+  runs = chosen_runs(args.runs, RUNS)
   base = configs.load_sweep(args.config)
   out = Path(args.out)
   variants = {
@@ -253,7 +262,7 @@ def cmd_window(args) -> int:
       "window": dataclasses.replace(base, window=args.window, window_every=args.window_every),
       **shifted(base, args.shift),
   }
-  seconds = run_variants(variants, [r for r in RUNS if r in runs], out, base.instances)
+  seconds = run_variants(variants, runs, out, base.instances)
   missing = [r for r in RUNS if not (out / r / "summary.json").exists()]  # written once complete
   if missing:
     print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
@@ -266,6 +275,7 @@ def cmd_window(args) -> int:
 
 
 def cmd_backend(args) -> int:
+  runs = chosen_runs(args.runs, BACKEND_RUNS)
   base = configs.load_sweep(args.config)
   out = Path(args.out)
   variants = {
@@ -273,7 +283,11 @@ def cmd_backend(args) -> int:
       "c": dataclasses.replace(base, window=0, backend="c"),
       **shifted(base, args.shift, backend="mjx"),
   }
-  seconds = run_variants(variants, BACKEND_RUNS, out, base.instances)
+  seconds = run_variants(variants, runs, out, base.instances)
+  missing = [r for r in BACKEND_RUNS if not (out / r / "summary.json").exists()]
+  if missing:
+    print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
+    return 0
   cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in BACKEND_RUNS})
   text = backend_report(base, args.shift, cmp, seconds, args.command)
   (out / "equivalence.md").write_text(text)
@@ -304,6 +318,10 @@ def backend_parser(prog: str = "backend_equivalence.py") -> entry.Parser:
   p.add_argument("config")
   p.add_argument("--out", default="runs/backend_equivalence")
   p.add_argument("--shift", type=float, default=1e-6, help="start shift of the MJX runs, m")
+  p.add_argument("--runs", nargs="+", default=None, metavar="RUN",
+                 help="run only these of mjx, c, shift+, shift- (two processes on two cores, "
+                      "or a GPU call at a time); the comparison is written once all four "
+                      "folders are complete")
   p.set_defaults(func=cmd_backend)
   return p
 

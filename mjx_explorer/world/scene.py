@@ -46,6 +46,7 @@ import numpy as np
 from mujoco import mjx
 
 from mjx_explorer.world import maze as maze_lib  # noqa: F401 (Geometry)
+from mjx_explorer import compat
 from mjx_explorer import pytree
 from mjx_explorer.world import contact
 from mjx_explorer.world import fields as fields_lib
@@ -64,6 +65,10 @@ FLOOR_BIT = 2
 
 CONES = ("pyramidal", "elliptic")
 """MuJoCo's friction cones (``<option cone=...>``; ``SceneConfig.cone``)."""
+
+ELLIPTIC_HESSIAN = compat.install_elliptic_hessian()
+"""Whether MJX's elliptic-cone Newton Hessian is summed per contact (``compat``: the same
+matrix at linear cost in the contact slots; ``MJX_EXPLORER_STOCK_ELLIPTIC=1`` keeps MJX's)."""
 
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
