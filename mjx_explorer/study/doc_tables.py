@@ -404,17 +404,22 @@ def bench_settle(root: Path, meta: Mapping) -> str:
   ``meta["data"]`` as ``label=run.json, ...``: per run and batch the active contacts per
   instance at the start of the timed steps, and env-steps per second of CPU time (robust on
   a loaded machine) of the bare full-scene step, the full explorer and the windowed one, with
-  their ratios."""
+  their ratios. With ``meta["bytes"]`` true, also XLA's bytes accessed per instance-step of
+  the bare step and the explorer (the cost model: exact, unaffected by load)."""
+  with_bytes = bool(meta.get("bytes"))
   lines = ["| start of the timed steps | active contacts per instance | batch | bare full-scene MJX | "
            "full explorer | windowed explorer | explorer / bare | windowed / bare | "
-           "windowed / full explorer |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "windowed / full explorer |" + (" XLA KB / step bare / explorer |" if with_bytes else ""),
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if with_bytes else "")]
   for label, path in inputs.labelled(root, meta):
     for r in inputs.read_json(path)["rows"]:
       b, e = r["bare"]["env_steps_per_cpu_s"], r["explorer"]["env_steps_per_cpu_s"]
       w = r["windowed"]["env_steps_per_cpu_s"]
+      kb = [r[p]["xla_cost"]["bytes accessed"] / r["batch"] / 1e3 for p in ("bare", "explorer")]
       lines.append(f"| {label} | {r.get('active_contacts', 0.0):.2f} | {r['batch']} | {_rate_text(b)} | "
                    f"{_rate_text(e)} | {_rate_text(w)} (K = {r['window']}) | {e / b:.2f} | "
-                   f"{w / b:.2f} | {w / e:.2f} |")
+                   f"{w / b:.2f} | {w / e:.2f} |"
+                   + (f" {kb[0]:,.0f} / {kb[1]:,.0f} |" if with_bytes else ""))
   return "\n".join(lines)
 
 
