@@ -57,8 +57,10 @@ for job in "$@"; do
              [ -d "$OUT/weq_gpu/shift+" ] && cp -r "$OUT/weq_gpu/shift+" "$OUT/weq_gpu/shift_plus"
              cp "$OUT/weq_gpu/equivalence.md" "$OUT/window_equivalence_gpu.md" 2>/dev/null ;;
     # Issue 25: the C backend's equivalence sweep (48 Panda instances, four runs) under the
-    # elliptic cone (docs/FIDELITY.md M15): MJX on the GPU, MuJoCo C on the host's cores. On the
-    # 2-core CPU its MJX run had simulated 10 of 20 s after 64 min (box walls, clutter slots).
+    # elliptic cone (docs/FIDELITY.md M15): MJX on the GPU, MuJoCo C on the host's cores. With
+    # MJX's own elliptic Hessian (before compat.elliptic_newton_gradient) an H100 did not finish
+    # the MJX run's one chunk in 540 s (session 14): at batch 48 the card is latency-bound. Since
+    # that fix it runs on two CPU cores (scripts/backend_equivalence.py --runs, two processes).
     backend_eq) timeout "${BEQ_LIMIT:-540}" python3 scripts/backend_equivalence.py \
                "${BEQ_CONFIG:-examples/backend_equivalence_panda_elliptic_cpu.toml}" --out "$OUT/beq";
              for r in mjx c shift+ shift-; do [ -f "$OUT/beq/$r/results.csv" ] &&

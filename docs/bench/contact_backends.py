@@ -11,6 +11,10 @@ press on walls, give the in-contact rate. Free-space segments (the first 0.5 s p
 compile) are reported too. The runs are sequential, so run it on a quiet machine.
 
   python docs/bench/contact_backends.py --batch 64 --settle 8 --timed 2 --json OUT.json
+
+``--cone elliptic`` (session 14) runs all three under the elliptic friction cone, the cone
+under which the C backend's equivalence sweep was run (docs/BENCHMARKS.md); the JSON then
+also holds the C backend over the full-scene explorer (``c_over_full_*``).
 """
 
 import argparse
@@ -63,11 +67,13 @@ def main() -> None:
   ap.add_argument("--settle", type=float, default=8.0)
   ap.add_argument("--timed", type=float, default=2.0)
   ap.add_argument("--threads", type=int, default=0)
+  ap.add_argument("--cone", default="pyramidal", choices=("pyramidal", "elliptic"))
   ap.add_argument("--json", required=True)
   a = ap.parse_args()
   duration = a.settle + a.timed
-  full = benchmark.Scene("panda", "capsule", benchmark.DEFAULT_MAZES, 500, True)
-  win = benchmark.Scene("panda", "capsule", benchmark.DEFAULT_MAZES, 500, True, window=16)
+  full = benchmark.Scene("panda", "capsule", benchmark.DEFAULT_MAZES, 500, True, cone=a.cone)
+  win = benchmark.Scene("panda", "capsule", benchmark.DEFAULT_MAZES, 500, True, window=16,
+                        cone=a.cone)
   worlds, state = full.batch(a.batch)
   keys = state.key
   w_worlds, _ = win.batch(a.batch)
@@ -81,7 +87,7 @@ def main() -> None:
                     full, worlds),
   }
   n_settle = int(round(a.settle / SEGMENT))
-  out = {"batch": a.batch, "settle_s": a.settle, "timed_s": a.timed, "segment_s": SEGMENT,
+  out = {"batch": a.batch, "cone": a.cone, "settle_s": a.settle, "timed_s": a.timed, "segment_s": SEGMENT,
          "c_threads": nthread, "rows": {}}
   for name, (make, sc, w) in programs.items():
     seg, splits, met = timed_run(make, sc, w, keys)
@@ -101,6 +107,8 @@ def main() -> None:
   r = out["rows"]
   out["c_over_window_contact"] = r["c_backend"]["contact_env_steps_per_s"] / r["mjx_window16"]["contact_env_steps_per_s"]
   out["c_over_window_free"] = r["c_backend"]["free_env_steps_per_s"] / r["mjx_window16"]["free_env_steps_per_s"]
+  out["c_over_full_contact"] = r["c_backend"]["contact_env_steps_per_s"] / r["mjx_full"]["contact_env_steps_per_s"]
+  out["c_over_full_free"] = r["c_backend"]["free_env_steps_per_s"] / r["mjx_full"]["free_env_steps_per_s"]
   out["commit"] = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                                  text=True).stdout.strip()
   out["date"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
