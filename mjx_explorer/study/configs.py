@@ -32,7 +32,10 @@ C_EQUIVALENT = False
 """Whether the C backend passes its equivalence sweep on the issue's Panda sample
 (scripts/backend_equivalence.py, docs/BENCHMARKS.md "C physics backend"). It fails, for MJX's
 contacts near zero distance (docs/BENCHMARKS.md "Why they part"): MJX's capsule-box collision
-drops grazing contacts MuJoCo C finds, and capsule-capsule contacts flip by float32 rounding.
+drops grazing contacts MuJoCo C finds, and capsule-capsule contacts flip by float32 rounding;
+and under the default pyramidal cone the two engines orient each contact's friction pyramid
+differently (docs/FIDELITY.md M15). Under the elliptic cone it fails by one outcome (3 changed
+against a 1 um shift's 2, session 14).
 """
 
 
