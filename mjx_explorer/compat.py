@@ -3,9 +3,11 @@
 MJX has no public call for the per-contact forces of a step (``contact_force_dim`` of
 ``mujoco.mjx._src.support``), keeps its contact list under ``Data._impl`` (``d.contact`` is
 deprecated), and jax has no public way to ask whether its backends exist yet without
-creating them (``jax._src.xla_bridge._backends``). Every user imports them from here, so an
-upgrade that moves one breaks this module only, and ``check`` (run by tests/test_compat.py)
-names what moved and where it was. The imports happen at the first call: importing this
+creating them (``jax._src.xla_bridge._backends``). MJX's Newton solver builds the elliptic
+cone's Hessian densely in the constraint rows (``mujoco.mjx._src.solver._update_gradient``),
+which ``install_elliptic_hessian`` replaces by the same matrix summed per contact. Every user
+imports them from here, so an upgrade that moves one breaks this module only, and ``check``
+(run by tests/test_compat.py) names what moved and where it was. The imports happen at the first call: importing this
 module imports neither mujoco nor jax (``xla_flags`` runs before jax starts its backend).
 """
 
@@ -77,7 +79,8 @@ def elliptic_newton_gradient(m: Any, d: Any, ctx: Any) -> Any:
   contact's cone Hessian added as a block, one update per contact) and multiplies it out:
   its cost grows with the square of the contact slots. The peg's scene has 410 of them
   with box walls and clutter, and there XLA's cost model books 138 MB per instance-step
-  against 9.9 MB under the pyramidal cone (docs/FIDELITY.md M15). The same matrix is
+  against 9.9 MB under the pyramidal cone (docs/BENCHMARKS.md, "Why the elliptic cone was
+  slow"). The same matrix is
   ``J^T diag(D * active) J + sum_i J_i^T H_i J_i`` over the contacts ``i`` (their rows
   ``J_i`` of the constraint Jacobian, their cone Hessians ``H_i``), which costs linear
   in the contacts. That is what this computes; the sums run in another order, so it

@@ -70,6 +70,7 @@ ELLIPTIC_HESSIAN = compat.install_elliptic_hessian()
 """Whether MJX's elliptic-cone Newton Hessian is summed per contact (``compat``: the same
 matrix at linear cost in the contact slots; ``MJX_EXPLORER_STOCK_ELLIPTIC=1`` keeps MJX's)."""
 
+
 @dataclasses.dataclass(frozen=True)
 class SceneConfig:
   """Static (shape-defining) scene options; one compiled program per config.
