@@ -35,7 +35,7 @@ contacts near zero distance (docs/BENCHMARKS.md "Why they part"): MJX's capsule-
 drops grazing contacts MuJoCo C finds, and capsule-capsule contacts flip by float32 rounding;
 and under the default pyramidal cone the two engines orient each contact's friction pyramid
 differently (docs/FIDELITY.md M15). Under the elliptic cone it fails by one outcome (3 changed
-against a 1 um shift's 2, session 14).
+against the 1 um shifts' 2 and 3, session 14).
 """
 
 
