@@ -61,40 +61,42 @@ def _boxes(cone: str, n: int = 2, shape: str = "box") -> tuple[mujoco.MjModel, m
 def test_elliptic_hessian_is_mjx_s_to_rounding_and_mujoco_c_s():
   """The per-contact elliptic Newton Hessian (``compat.elliptic_newton_gradient``, which
   ``world.scene`` installs) gives MJX's accelerations to float32 rounding, and is as near
-  MuJoCo C's as MJX's is; under the pyramidal cone it is MJX's own, bit for bit."""
+  MuJoCo C's as MJX's is; under the pyramidal cone it is MJX's own program (the same jaxpr)."""
   from mujoco.mjx._src import solver  # noqa: PLC0415
   from mjx_explorer.world import scene  # noqa: F401, PLC0415 (installs it)
   assert solver._update_gradient is compat.elliptic_newton_gradient
   stock = compat.stock_update_gradient()
   assert stock is not compat.elliptic_newton_gradient
-  for cone in ("elliptic", "pyramidal"):
-    mc, md = _boxes(cone)
-    acc = {}
-    for name, fn in (("ours", compat.elliptic_newton_gradient), ("mjx", stock)):
+  variants = (("ours", compat.elliptic_newton_gradient), ("mjx", stock))
+
+  def each(mc, md, make):
+    out = {}
+    for name, fn in variants:
       solver._update_gradient = fn
       try:
-        m = mjx.put_model(mc)
-        acc[name] = np.asarray(jax.jit(lambda m, d: mjx.forward(m, d).qacc)(
-            m, mjx.put_data(mc, md)))
+        out[name] = make(mjx.put_model(mc), mjx.put_data(mc, md))
       finally:
         solver._update_gradient = compat.elliptic_newton_gradient
-    mujoco.mj_forward(mc, md)
-    scale = np.abs(md.qacc).max()
-    assert scale > 100.0  # the boxes slide and spin: the friction cone is in play
-    if cone == "pyramidal":
-      np.testing.assert_array_equal(acc["ours"], acc["mjx"])
-    else:
-      assert np.abs(acc["ours"] - acc["mjx"]).max() < 2e-6 * scale
-      assert np.abs(acc["ours"] - acc["mjx"]).max() > 0.0  # it is another program
-    # MuJoCo C (float64, its own tolerance) is as near to ours as to MJX's, within 1e-4
-    err = {k: np.abs(v - md.qacc).max() for k, v in acc.items()}
-    assert err["ours"] <= err["mjx"] + 2e-6 * scale and err["ours"] < 1e-4 * scale, err
+    return out
+
+  mc, md = _boxes("pyramidal")
+  jaxprs = each(mc, md, lambda m, d: str(jax.make_jaxpr(mjx.forward)(m, d)))
+  assert jaxprs["ours"] == jaxprs["mjx"]
+  mc, md = _boxes("elliptic")
+  acc = each(mc, md, lambda m, d: np.asarray(jax.jit(lambda m, d: mjx.forward(m, d).qacc)(m, d)))
+  mujoco.mj_forward(mc, md)
+  scale = np.abs(md.qacc).max()
+  assert scale > 100.0  # the boxes slide and spin: the friction cone is in play
+  assert 0.0 < np.abs(acc["ours"] - acc["mjx"]).max() < 2e-6 * scale  # another program
+  # MuJoCo C (float64, its own tolerance) is as near to ours as to MJX's, within 1e-4
+  err = {k: np.abs(v - md.qacc).max() for k, v in acc.items()}
+  assert err["ours"] <= err["mjx"] + 2e-6 * scale and err["ours"] < 1e-4 * scale, err
 
 
 def test_elliptic_hessian_costs_linear_in_the_contacts():
-  """XLA's cost model of one elliptic ``mjx.forward`` with 8 and 32 spheres on a plane (a
-  contact slot each): the per-contact Hessian reads fewer bytes than MJX's dense one, and
-  the saving grows with the slots (MJX's is quadratic in them)."""
+  """XLA's cost estimate of one elliptic ``mjx.forward`` (as lowered) with 8 and 32 spheres
+  on a plane (a contact slot each): the per-contact Hessian accesses fewer bytes than MJX's
+  dense one, and the saving grows with the slots (MJX's is quadratic in them)."""
   from mujoco.mjx._src import solver  # noqa: PLC0415
   from mjx_explorer.world import scene  # noqa: F401, PLC0415 (installs it)
 
@@ -103,8 +105,7 @@ def test_elliptic_hessian_costs_linear_in_the_contacts():
     solver._update_gradient = fn
     try:
       m = mjx.put_model(mc)
-      c = jax.jit(lambda m, d: mjx.forward(m, d)).lower(m, mjx.put_data(mc, md)).compile()
-      a = c.cost_analysis()
+      a = jax.jit(lambda m, d: mjx.forward(m, d)).lower(m, mjx.put_data(mc, md)).cost_analysis()
       return float((a[0] if isinstance(a, list) else a)["bytes accessed"])
     finally:
       solver._update_gradient = compat.elliptic_newton_gradient
