@@ -250,6 +250,15 @@ def chosen_runs(asked: Sequence[str] | None, known: Sequence[str]) -> list[str]:
   return [r for r in known if not asked or r in asked]
 
 
+def all_complete(out: Path, runs: Sequence[str]) -> bool:
+  """Whether every run's sweep folder under ``out`` is complete (its summary.json is written
+  once it is); if not, says which are missing."""
+  missing = [r for r in runs if not (out / r / "summary.json").exists()]
+  if missing:
+    print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
+  return not missing
+
+
 def cmd_window(args) -> int:
   if args.window < 1 or args.window_every < 1:
     flag = "--window" if args.window < 1 else "--window-every"
@@ -263,9 +272,7 @@ def cmd_window(args) -> int:
       **shifted(base, args.shift),
   }
   seconds = run_variants(variants, runs, out, base.instances)
-  missing = [r for r in RUNS if not (out / r / "summary.json").exists()]  # written once complete
-  if missing:
-    print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
+  if not all_complete(out, RUNS):
     return 0
   cmp = compare({r: results.read_table(out / r / "results.csv") for r in RUNS})
   text = window_report(base, args.window, args.window_every, args.shift, cmp, seconds)
@@ -284,9 +291,7 @@ def cmd_backend(args) -> int:
       **shifted(base, args.shift, backend="mjx"),
   }
   seconds = run_variants(variants, runs, out, base.instances)
-  missing = [r for r in BACKEND_RUNS if not (out / r / "summary.json").exists()]
-  if missing:
-    print(f"not compared yet: {', '.join(missing)} not run (run them with --runs)")
+  if not all_complete(out, BACKEND_RUNS):
     return 0
   cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in BACKEND_RUNS})
   text = backend_report(base, args.shift, cmp, seconds, args.command)
@@ -340,22 +345,34 @@ def backend_main(argv: Sequence[str] | None = None, prog: str = "backend_equival
 # ------------------------------------------------------------------ the documents' table
 
 
+def _tables_of(root: Path, meta, pair: tuple[str, str], kind: str) -> tuple[dict, list[str]]:
+  """(results tables by run, the shifts given) of a documents' table, ``meta["data"]`` as
+  ``<reference>=..., <variant>=..., shift+=..., shift-=...`` (``pair``: the reference and
+  the variant). Where one shift is missing, the other stands in for both in the tables.
+
+  Raises:
+    ValueError: ``<name>: data: give <reference>=, <variant>= and shift+= or shift-= ...``.
+  """
+  from mjx_explorer.study import table_inputs  # noqa: PLC0415
+  paths = dict(table_inputs.labelled(root, meta))
+  shifts = [r for r in ("shift+", "shift-") if r in paths]
+  if any(r not in paths for r in pair) or not shifts:
+    raise ValueError(f"{meta.get('name', kind)}: data: give {pair[0]}=, {pair[1]}= and "
+                     "shift+= or shift-= (results.csv or .csv.gz)")
+  tables = {r: results.read_table(paths[r]) for r in (*pair, *shifts)}
+  if len(shifts) == 1:  # the other shift's folder is missing: this one stands in for both
+    tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
+  return tables, shifts
+
+
 def backend_table(root: Path, meta) -> str:
   """docs/BENCHMARKS.md's table of the C backend's equivalence sweep from its committed
   results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...`` (where one
   shift is missing, ``meta["missing"]`` says why, the other stands in for both): each run's
   outcomes, the outcomes changed against MJX, the largest metric differences over the
   robust instances against the shifts' (``metric_rows``), and the verdict of ``passed``."""
-  from mjx_explorer.study import table_inputs  # noqa: PLC0415
-  paths = dict(table_inputs.labelled(root, meta))
-  shifts = [r for r in ("shift+", "shift-") if r in paths]
-  if "mjx" not in paths or "c" not in paths or not shifts:
-    raise ValueError(f"{meta.get('name', 'backend-equivalence')}: data: give mjx=, c= and "
-                     "shift+= or shift-= (results.csv or .csv.gz)")
-  tables = {r: results.read_table(paths[r]) for r in ("mjx", "c", *shifts)}
+  tables, shifts = _tables_of(root, meta, ("mjx", "c"), "backend-equivalence")
   runs = ["mjx", "c", *shifts]
-  if len(shifts) == 1:  # the other shift's folder is missing: this one stands in for both
-    tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
   cmp = backend_compare(tables)
   t = {k: _sorted(v) for k, v in tables.items()}
   names = sorted({str(o) for v in t.values() for o in v["outcome"]})
@@ -394,16 +411,8 @@ def runs_table(root: Path, meta) -> str:
   and no shift changes, for the window and for each shift, and the fraction over the
   tolerance: the maximum of a heavy tail over thousands of instances is one instance; and per
   run the count of CT changes larger than ``LARGE_CT`` (route changes, not drift)."""
-  from mjx_explorer.study import table_inputs  # noqa: PLC0415
-  paths = dict(table_inputs.labelled(root, meta))
-  shifts = [s for s in ("shift+", "shift-") if s in paths]
-  if "full" not in paths or "window" not in paths or not shifts:
-    raise ValueError(f"{meta.get('name', 'window-equivalence')}: data: give full=, window= and "
-                     "shift+= or shift-= (results.csv or .csv.gz)")
-  tables = {label: results.read_table(path) for label, path in paths.items()}
+  tables, shifts = _tables_of(root, meta, ("full", "window"), "window-equivalence")
   stand_in = len(shifts) == 1
-  if stand_in:
-    tables["shift+" if shifts == ["shift-"] else "shift-"] = tables[shifts[0]]
   cmp = compare(tables)
   t = {k: _sorted(v) for k, v in tables.items()}
   f = t["full"]
