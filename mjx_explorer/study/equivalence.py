@@ -71,13 +71,20 @@ def _sorted(table: dict) -> dict:
   return {k: v[order] for k, v in table.items()}
 
 
+def shift_runs(runs) -> list[str]:
+  """The shift runs among ``runs`` (labels starting with ``shift``), in their order."""
+  return [r for r in runs if r.startswith("shift")]
+
+
 def compare(tables: dict[str, dict]) -> dict:
-  """Per-instance comparison of the four runs' results tables (``results.read_table``)."""
+  """Per-instance comparison of the runs' results tables (``results.read_table``):
+  ``full``, ``window`` and every ``shift...`` run (two, or the four of ``passed_spread``)."""
   t = {k: _sorted(v) for k, v in tables.items()}
   f = t["full"]
   for k, v in t.items():
     assert np.array_equal(f["index"], v["index"]), f"{k}: the folders hold other instances"
-  sensitive = (f["outcome"] != t["shift+"]["outcome"]) | (f["outcome"] != t["shift-"]["outcome"])
+  shifts = shift_runs(t)
+  sensitive = np.any([f["outcome"] != t[s]["outcome"] for s in shifts], axis=0)
   differs = f["outcome"] != t["window"]["outcome"]
   complete = np.all([v["outcome"] == "success" for v in t.values()], axis=0) & ~sensitive
 
@@ -93,27 +100,31 @@ def compare(tables: dict[str, dict]) -> dict:
     d = np.abs(f["ct"][complete] - t[other]["ct"][complete])
     return {x: int(np.sum(d > x)) for x in LARGE_CT}
 
-  ct_jumps = {k: jumps(k) for k in ("window", "shift+", "shift-")}
+  ct_jumps = {k: jumps(k) for k in ("window", *shifts)}
 
   return {"n": int(len(f["index"])),
           "sensitive": [int(i) for i in f["index"][sensitive]],
           "window_differs": [int(i) for i in f["index"][differs]],
           "robust_differs": [int(i) for i in f["index"][differs & ~sensitive]],
-          "shift_counts": [int(np.sum(f["outcome"] != t[k]["outcome"]))
-                           for k in ("shift+", "shift-")],
+          "shifts": shifts,
+          "shift_counts": [int(np.sum(f["outcome"] != t[k]["outcome"])) for k in shifts],
           "complete": int(complete.sum()),
-          "max_diff": {k: diffs(k) for k in ("window", "shift+", "shift-")},
-          "quantiles": {k: quantiles(k) for k in ("window", "shift+", "shift-")},
+          "max_diff": {k: diffs(k) for k in ("window", *shifts)},
+          "quantiles": {k: quantiles(k) for k in ("window", *shifts)},
           "ct_jumps": ct_jumps,
           "route_changes": {k: v[ROUTE_CT] for k, v in ct_jumps.items()},
           "overflow": int(np.nansum(t["window"]["window_overflow"])),
           "outcomes": {str(o): int(np.sum(f["outcome"] == o)) for o in np.unique(f["outcome"])}}
 
 
+def shift_max(cmp: dict, metric: str) -> float:
+  """The largest of the shifts' largest differences in ``metric``."""
+  return max(cmp["max_diff"][s][metric] for s in cmp["shifts"])
+
+
 def within(cmp: dict, metric: str) -> bool:
-  """The window moved ``metric`` no further than either shift did, or than its tolerance."""
-  d = cmp["max_diff"]
-  return d["window"][metric] <= max(d["shift+"][metric], d["shift-"][metric], TOLERANCE[metric])
+  """The window moved ``metric`` no further than the shifts did, or than its tolerance."""
+  return cmp["max_diff"]["window"][metric] <= max(shift_max(cmp, metric), TOLERANCE[metric])
 
 
 def passed(cmp: dict) -> bool:
@@ -131,12 +142,38 @@ def passed_routes(cmp: dict) -> bool:
   no larger than the larger shift's (or the tolerance); and no more changed routes (CT moved
   by more than ``ROUTE_CT``) than the gentler shift. It replaces the maxima, which over
   thousands of instances are one route flip each, by the distribution and the route count."""
-  q, r = cmp["quantiles"], cmp["route_changes"]
-  quant_ok = all(w <= max(a, b, TOLERANCE[m])
-                 for m in TOLERANCE
-                 for w, a, b in zip(q["window"][m], q["shift+"][m], q["shift-"][m]))
+  q, r, shifts = cmp["quantiles"], cmp["route_changes"], cmp["shifts"]
+  quant_ok = all(w <= max(*(q[s][m][i] for s in shifts), TOLERANCE[m])
+                 for m in TOLERANCE for i, w in enumerate(q["window"][m]))
   return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= min(cmp["shift_counts"])
-          and quant_ok and r["window"] <= min(r["shift+"], r["shift-"]))
+          and quant_ok and r["window"] <= min(r[s] for s in shifts))
+
+
+SPREAD_SHIFTS = {"shift+": 1.0, "shift-": -1.0, "shift+half": 0.5, "shift-half": -0.5}
+"""``passed_spread``'s four probes of the reference's own sensitivity: every start moved
+across the channel by these multiples of ``--shift`` (1 um), so no probe is larger than
+1 um."""
+
+
+def passed_spread(cmp: dict) -> bool:
+  """The spread criterion, registered on 2026-12-25 (session 15) before the fresh seed 26
+  of ``examples/backend_equivalence_panda_elliptic_seed26_cpu.toml`` ran, for the C backend
+  (issue 25): the issue's words, "no more outcomes changed than by a 1 um shift of the
+  starts; metrics within the shifts' spread", with the shifts' spread probed four times
+  (``SPREAD_SHIFTS``: +-1 and +-0.5 um). 0 overflows; the variant changes no more outcomes
+  than the most-changing probe; and every metric's largest difference (over the instances
+  every run completes and no probe changes) no larger than the largest probe's, or the
+  tolerance.
+
+  Why not ``passed``'s "no more than the gentler of two shifts": among three exchangeable
+  perturbations that rule fails the variant two times in three (it must be the smallest of
+  three counts), so it cannot tell a variant that is as good as a rounding perturbation from
+  a worse one. Here an exchangeable variant fails the count at most one time in five (the
+  largest of five counts; ties pass) and each metric likewise, while a systematic
+  difference (the pyramidal cone's: 9 outcomes against 2 and 3, F_avg 7 N off; docs/
+  BENCHMARKS.md) still fails it."""
+  return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= max(cmp["shift_counts"])
+          and all(within(cmp, m) for m in TOLERANCE))
 
 
 def metric_rows(cmp: dict) -> str:
@@ -144,7 +181,7 @@ def metric_rows(cmp: dict) -> str:
   the tolerance and whether the variant stays within them (also the C backend's report)."""
   d = cmp["max_diff"]
   return "\n".join(
-      f"| {m} | {d['window'][m]:.3g} | {max(d['shift+'][m], d['shift-'][m]):.3g} | "
+      f"| {m} | {d['window'][m]:.3g} | {shift_max(cmp, m):.3g} | "
       f"{TOLERANCE[m]:g} | {'ok' if within(cmp, m) else 'EXCEEDED'} |"
       for m in TOLERANCE)
 
@@ -182,23 +219,41 @@ def window_report(cfg, k: int, every: int, shift: float, cmp: dict, seconds: dic
 
 
 BACKEND_RUNS = ("mjx", "c", "shift+", "shift-")
-"""The C backend study's four sweep folders."""
+"""The C backend study's four sweep folders (``--spread``: also ``shift+half``,
+``shift-half``, the six of ``passed_spread``)."""
+
+
+def backend_runs(spread: bool) -> tuple[str, ...]:
+  """The C backend study's sweep folders, by criterion."""
+  return ("mjx", "c", *SPREAD_SHIFTS) if spread else BACKEND_RUNS
 
 
 def backend_compare(tables: dict) -> dict:
   """``compare`` (the wall window's) with MJX as its reference and C as its variant."""
   return compare({"full": tables["mjx"], "window": tables["c"],
-                      "shift+": tables["shift+"], "shift-": tables["shift-"]})
+                  **{s: tables[s] for s in shift_runs(tables)}})
+
+
+def spread_line(cmp: dict, variant: str) -> str:
+  """The verdict of ``passed_spread`` in a line of the report."""
+  counts = ", ".join(f"{s} {n}" for s, n in zip(cmp["shifts"], cmp["shift_counts"]))
+  return (f"- Spread criterion (`passed_spread`, registered 2026-12-25 before seed 26 ran): "
+          f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**; outcomes changed by {variant} "
+          f"{len(cmp['window_differs'])}, by the probes {counts} (at most the largest), and "
+          "every metric within the probes' largest or the tolerance.\n")
 
 
 def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) -> str:
   rows = metric_rows(cmp)
+  spread = len(cmp["shifts"]) == len(SPREAD_SHIFTS)
+  probes = (", ".join(f"{SPREAD_SHIFTS[s] * shift * 1e6:+g}" for s in cmp["shifts"])
+            + " um" if spread else f"+-{shift * 1e6:g} um")
   return (
       f"# C backend equivalence: {cfg.source}\n\n"
       f"`{command}`\n\n"
       f"{cmp['n']} instances ({cfg.robot}, mazes {', '.join(cfg.mazes)}), MJX against the C "
       f"backend (MuJoCo C physics, the same JAX controller and planner), and MJX with every "
-      f"start shifted by +-{shift * 1e6:g} um. Outcomes on MJX: {cmp['outcomes']}.\n\n"
+      f"start shifted by {probes}. Outcomes on MJX: {cmp['outcomes']}.\n\n"
       f"- Rounding-sensitive instances (MJX's outcome changes under a shift): "
       f"{len(cmp['sensitive'])} {cmp['sensitive'] or ''}.\n"
       f"- The C backend's outcome differs on {len(cmp['window_differs'])} instances "
@@ -209,8 +264,10 @@ def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) ->
       f"{cmp['shift_counts'][1]}.\n"
       f"- **{'PASS' if passed(cmp) else 'FAIL'}** (no more outcomes changed than by "
       "either shift, no metric moved further than by the shifts or the tolerance).\n"
+      + (spread_line(cmp, "the C backend") if spread else "") +
       f"- Wall time (compile included): " +
-      ", ".join(f"{r} {seconds[r]:.0f} s" for r in BACKEND_RUNS if r in seconds) + ".\n\n"
+      ", ".join(f"{r} {seconds[r]:.0f} s" for r in backend_runs(spread) if r in seconds)
+      + ".\n\n"
       f"Largest difference from MJX over the {cmp['complete']} robust instances every run "
       "completes:\n\n"
       "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |\n"
@@ -231,11 +288,15 @@ def run_variants(variants: dict, runs: Sequence[str], out: Path, instances: int)
   return seconds
 
 
-def shifted(base, shift: float, **fields) -> dict:
-  """The two start-shifted full-scene variants of ``base`` (every lateral offset +-shift)."""
+def shifted(base, shift: float, multiples: dict | None = None, **fields) -> dict:
+  """The start-shifted full-scene variants of ``base``: every lateral offset moved by
+  ``shift`` times each of ``multiples`` (label -> factor; default ``shift+`` 1, ``shift-``
+  -1)."""
   lo, hi = base.lateral
-  return {"shift+": dataclasses.replace(base, window=0, lateral=(lo + shift, hi + shift), **fields),
-          "shift-": dataclasses.replace(base, window=0, lateral=(lo - shift, hi - shift), **fields)}
+  multiples = multiples or {"shift+": 1.0, "shift-": -1.0}
+  return {label: dataclasses.replace(base, window=0, lateral=(lo + m * shift, hi + m * shift),
+                                     **fields)
+          for label, m in multiples.items()}
 
 
 def chosen_runs(asked: Sequence[str] | None, known: Sequence[str]) -> list[str]:
@@ -282,22 +343,23 @@ def cmd_window(args) -> int:
 
 
 def cmd_backend(args) -> int:
-  runs = chosen_runs(args.runs, BACKEND_RUNS)
+  known = backend_runs(args.spread)
+  runs = chosen_runs(args.runs, known)
   base = configs.load_sweep(args.config)
   out = Path(args.out)
   variants = {
       "mjx": dataclasses.replace(base, window=0, backend="mjx"),
       "c": dataclasses.replace(base, window=0, backend="c"),
-      **shifted(base, args.shift, backend="mjx"),
+      **shifted(base, args.shift, SPREAD_SHIFTS if args.spread else None, backend="mjx"),
   }
   seconds = run_variants(variants, runs, out, base.instances)
-  if not all_complete(out, BACKEND_RUNS):
+  if not all_complete(out, known):
     return 0
-  cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in BACKEND_RUNS})
+  cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in known})
   text = backend_report(base, args.shift, cmp, seconds, args.command)
   (out / "equivalence.md").write_text(text)
   print(text)
-  return 0 if passed(cmp) else 1
+  return 0 if (passed_spread if args.spread else passed)(cmp) else 1
 
 
 def window_parser(prog: str = "window_equivalence.py") -> entry.Parser:
@@ -323,10 +385,13 @@ def backend_parser(prog: str = "backend_equivalence.py") -> entry.Parser:
   p.add_argument("config")
   p.add_argument("--out", default="runs/backend_equivalence")
   p.add_argument("--shift", type=float, default=1e-6, help="start shift of the MJX runs, m")
+  p.add_argument("--spread", action="store_true",
+                 help="judge by passed_spread: four probes (shift+, shift-, shift+half, "
+                      "shift-half: +-1 and +-0.5 x --shift), the exit status its verdict")
   p.add_argument("--runs", nargs="+", default=None, metavar="RUN",
-                 help="run only these of mjx, c, shift+, shift- (two processes on two cores, "
-                      "or a GPU call at a time); the comparison is written once all four "
-                      "folders are complete")
+                 help="run only these of mjx, c, shift+, shift- (with --spread also "
+                      "shift+half, shift-half; two processes on two cores, or a GPU call at "
+                      "a time); the comparison is written once every folder is complete")
   p.set_defaults(func=cmd_backend)
   return p
 
