@@ -177,3 +177,55 @@ def test_backend_table_counts_the_c_backends_changes_against_mjx(tmp_path):
   assert "**FAIL**" in weq.backend_table(tmp_path, {"data": data(["mjx", "c", "shift-"])})
   with pytest.raises(ValueError, match="give mjx=, c= and"):
     weq.backend_table(tmp_path, {"name": "t", "data": "mjx=mjx.csv, shift-=shift-.csv"})
+
+
+def _spread_tables(c_outcomes, c_ct=(10.0, 20.0, 5.0, 8.0, 9.0)):
+  """Five instances: MJX, C, and the four probes; probe k flips instance k's outcome
+  (probe 0 also instance 4)."""
+  mjx = ["success", "success", "error", "success", "success"]
+  ct = [10.0, 20.0, 5.0, 8.0, 9.0]
+  flip = {"success": "timeout", "error": "success"}
+  tables = {"mjx": _table(mjx, ct), "c": _table(list(c_outcomes), list(c_ct))}
+  for k, name in enumerate(weq.SPREAD_SHIFTS):
+    o = list(mjx)
+    o[k] = flip[o[k]]
+    if k == 0:
+      o[4] = flip[o[4]]
+    tables[name] = _table(o, [c + 0.1 * (k + 1) for c in ct])  # CT moved 0.1-0.4 s
+  return tables
+
+
+def test_spread_criterion_holds_the_variant_to_the_largest_probe():
+  """``passed_spread``: no more outcomes changed than the most-changing of four probes (here
+  2, 1, 1, 1), and no metric moved further than the probes' largest; ``passed`` holds it to
+  the gentlest (1). The four probes move every start by +-1 and +-0.5 um."""
+  assert sorted(weq.SPREAD_SHIFTS.values()) == [-1.0, -0.5, 0.5, 1.0]
+  two = ["timeout", "timeout", "error", "success", "success"]  # C flips instances 0 and 1
+  cmp = weq.backend_compare(_spread_tables(two))
+  assert cmp["shifts"] == list(weq.SPREAD_SHIFTS) and cmp["shift_counts"] == [2, 1, 1, 1]
+  assert cmp["sensitive"] == [0, 1, 2, 3, 4] and weq.passed_spread(cmp) and not weq.passed(cmp)
+  three = ["timeout", "timeout", "success", "success", "success"]
+  assert not weq.passed_spread(weq.backend_compare(_spread_tables(three)))
+  # Instance 4 is robust where probe 0 leaves it: the probes move its CT by 0.2-0.4 s.
+  def metric(c_ct4):
+    tables = _spread_tables(["success", "success", "error", "success", "success"],
+                            c_ct=(10.0, 20.0, 5.0, 8.0, c_ct4))
+    tables["shift+"]["outcome"][tables["shift+"]["index"] == 4] = "success"
+    return weq.backend_compare(tables)
+  cmp = metric(9.35)  # beyond the gentlest probe's 0.1, within the largest's 0.4
+  assert cmp["complete"] == 1 and weq.within(cmp, "ct") and weq.passed_spread(cmp)
+  cmp = metric(9.5)
+  assert abs(cmp["max_diff"]["window"]["ct"] - 0.5) < 1e-9 and not weq.within(cmp, "ct")
+  assert not weq.passed_spread(cmp)
+
+
+def test_backend_table_gives_the_spread_verdict_with_four_probes(tmp_path):
+  tables = _spread_tables(["timeout", "timeout", "error", "success", "success"])
+  for name, table in tables.items():
+    _write(tmp_path / f"{name}.csv", table)
+  data = ", ".join(f"{n}={n}.csv" for n in tables)
+  text = weq.backend_table(tmp_path, {"data": data})
+  assert "| shift+half |" in text and "| shift-half |" in text
+  assert "passed_spread" in text and "**PASS**, the C backend changing 2 outcomes" in text
+  two = weq.backend_table(tmp_path, {"data": ", ".join(f"{n}={n}.csv" for n in ("mjx", "c", "shift+", "shift-"))})
+  assert "passed_spread" not in two

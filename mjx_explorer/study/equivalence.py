@@ -420,8 +420,8 @@ def _tables_of(root: Path, meta, pair: tuple[str, str], kind: str) -> tuple[dict
   """
   from mjx_explorer.study import table_inputs  # noqa: PLC0415
   paths = dict(table_inputs.labelled(root, meta))
-  shifts = [r for r in ("shift+", "shift-") if r in paths]
-  if any(r not in paths for r in pair) or not shifts:
+  shifts = [r for r in SPREAD_SHIFTS if r in paths]  # shift+, shift- first
+  if any(r not in paths for r in pair) or not {"shift+", "shift-"} & set(shifts):
     raise ValueError(f"{meta.get('name', kind)}: data: give {pair[0]}=, {pair[1]}= and "
                      "shift+= or shift-= (results.csv or .csv.gz)")
   tables = {r: results.read_table(paths[r]) for r in (*pair, *shifts)}
@@ -433,9 +433,11 @@ def _tables_of(root: Path, meta, pair: tuple[str, str], kind: str) -> tuple[dict
 def backend_table(root: Path, meta) -> str:
   """docs/BENCHMARKS.md's table of the C backend's equivalence sweep from its committed
   results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...`` (where one
-  shift is missing, ``meta["missing"]`` says why, the other stands in for both): each run's
+  shift is missing, ``meta["missing"]`` says why, the other stands in for both; with
+  ``shift+half=..., shift-half=...`` too, the four probes of ``passed_spread``): each run's
   outcomes, the outcomes changed against MJX, the largest metric differences over the
-  robust instances against the shifts' (``metric_rows``), and the verdict of ``passed``."""
+  robust instances against the shifts' (``metric_rows``), and the verdict of ``passed``
+  (and of ``passed_spread`` where the four probes are given)."""
   tables, shifts = _tables_of(root, meta, ("mjx", "c"), "backend-equivalence")
   runs = ["mjx", "c", *shifts]
   cmp = backend_compare(tables)
@@ -459,6 +461,12 @@ def backend_table(root: Path, meta) -> str:
             + (f", with {shifts[0]} standing in for both shifts "
                f"({meta.get('missing', 'the other is missing')})" if len(shifts) == 1 else "")
             + "."]
+  if set(SPREAD_SHIFTS) <= set(shifts):
+    lines[-1] += (" The spread criterion (`study.equivalence.passed_spread`, registered "
+                  "2026-12-25 before seed 26 ran; the verdict for this sample): "
+                  f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**, the C backend changing "
+                  f"{len(cmp['window_differs'])} outcomes against the probes' "
+                  + ", ".join(map(str, cmp["shift_counts"])) + ".")
   return "\n".join(lines)
 
 
