@@ -141,3 +141,15 @@ def test_the_benchmark_takes_the_cone(monkeypatch, capsys):
       lambda: benchmark.Scene("peg", "capsule", ["l_corner"], 10, False, cone="elliptic"),
       monkeypatch)
   assert seen["cone"] == "elliptic"
+
+
+def test_the_c_backend_benchmark_takes_the_cone(monkeypatch, capsys):
+  """``bench_backend_c --cone``: the benchmark's scene under the cone asked for (the MJX rows
+  use it, and the C backend's models are compiled from it: ``c_config``)."""
+  from mjx_explorer.study import bench_backend_c  # noqa: PLC0415
+  args = bench_backend_c.parse_args(["--robot", "peg", "--mazes", "l_corner", "--steps", "10",
+                                     "--cone", "elliptic"])
+  assert one_line.exit_code(bench_backend_c.parse_args, ["--cone", "round"]) == 2
+  assert "--cone" in capsys.readouterr().err
+  seen = scene_options.scene_options_of(lambda: bench_backend_c.make_scene(args, 0), monkeypatch)
+  assert seen["cone"] == "elliptic"

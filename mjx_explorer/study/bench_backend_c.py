@@ -20,6 +20,9 @@ Per control step of (c) the wall time splits into C physics (``Batch.step``), th
 beside it as an empty jitted call with the same arguments and outputs. No instance may
 finish inside the run (f_abort 1e6, steps << maze length); the script checks it.
 
+``--cone elliptic`` runs every program under the elliptic friction cone (the cone under which
+MJX and MuJoCo C simulate the same friction; docs/FIDELITY.md M15).
+
 ``--write FILE --label L`` replaces the section ``L / <robot> / C backend`` of FILE and
 keeps the rest (``bench_report.write_section``); ``--json`` keeps the raw numbers.
 
@@ -156,7 +159,7 @@ def make_scene(args, n_walls: int, window: int = 0) -> benchmark.Scene:
   """The benchmark scene of ``args`` (robot, wall geometry, mazes, steps) with ``n_walls``
   wall slots (0: the mazes' own)."""
   sc = benchmark.Scene(args.robot, args.wall_geom, args.mazes, args.steps, False,
-                       window=window)
+                       window=window, cone=args.cone)
   sc.mazes, sc.perturb = args.mazes, False
   return with_walls(sc, n_walls) if not window else sc
 
@@ -321,7 +324,9 @@ def section_text(args: argparse.Namespace, env: dict, command: str,
            f"(f_abort 1e6), planner 'paper', trace_every 0, {args.steps} control steps per "
            f"timed call; mazes {', '.join(args.mazes)} cycled over the batch; centred "
            f"starts; {args.repeats} interleaved rounds after a warm-up; the C backend "
-           "is experimental (its equivalence: the section 'C physics backend')")
+           "is experimental (its equivalence: the section 'C physics backend')"
+           + (f"; every program under the {args.cone} friction cone"
+              if args.cone != "pyramidal" else ""))
   return key, bench_report.section(
       key, f"{args.label}: {args.robot}, C physics backend (issue 25)", env, command, setup,
       table(rows))
@@ -340,6 +345,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                  help="wall slots of the scene, e.g. 40,160 (0: the mazes' own, 40)")
   p.add_argument("--window", type=int, default=16,
                  help="also time the MJX explorer with this wall window (0: don't)")
+  p.add_argument("--cone", default="pyramidal", choices=("pyramidal", "elliptic"),
+                 help="the friction cone of every program (MuJoCo's opt.cone)")
   p.add_argument("--threads", type=int, default=0, help="MuJoCo C threads (0: every core)")
   p.add_argument("--parts", type=int, default=1,
                  help="also time the C backend pipelined in this many parts (1: don't)")
