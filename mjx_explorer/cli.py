@@ -248,6 +248,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                                       window=args.window, window_every=args.window_every,
                                       window_label="--window")
   traced = len(instances) <= MAX_PLOTTED and not args.no_plot
+  if args.backend is None:  # the one rule of every command (study.configs.default_backend)
+    from mjx_explorer.study import configs as configs_lib
+    args.backend = configs_lib.default_backend(cone=args.cone, window=args.window)
   if args.backend == "c" and args.window:
     raise UserError("--backend c: the C models hold every wall; --window is MJX's (drop it)")
   cfg = rollout_lib.RolloutConfig(scene=scene_cfg, duration=duration,

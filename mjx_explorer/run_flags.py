@@ -49,10 +49,11 @@ def add(p: argparse.ArgumentParser) -> None:
                  help="wall window: K wall slots refilled with the walls nearest the peg "
                       "(default 0: a slot per wall; opt-in: K = 16 passes the CPU equivalence sweep, "
                       "K = 8 overflows; docs/BENCHMARKS.md, 'Wall window')")
-  p.add_argument("--backend", default="mjx", choices=["mjx", "c"],
-                 help="physics: mjx (default; the whole loop one XLA program) or c (MuJoCo C "
-                      "on the CPU's threads under the same JAX controller and planner; "
-                      "experimental, no --window; loop/backend_c.py)")
+  p.add_argument("--backend", default=None, choices=["mjx", "c"],
+                 help="physics: mjx (the whole loop one XLA program) or c (MuJoCo C on the "
+                      "CPU's threads under the same JAX controller and planner; no --window; "
+                      "loop/backend_c.py); default: study.configs.default_backend (c on a CPU "
+                      "under a cone the C backend's equivalence holds under, else mjx)")
   p.add_argument("--window-every", type=int, default=20,
                  help="refresh period of --window, control steps (default 20)")
   p.add_argument("--params", help="JSON/TOML file of parameters (e.g. tuned values)")

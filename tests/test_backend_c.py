@@ -176,20 +176,47 @@ def test_sweep_config_key_and_run_flag():
 
 
 def test_default_backend_rule(monkeypatch):
-  """One rule (configs.default_backend): "mjx" while the C backend's equivalence fails; once
-  it holds, "c" on a CPU and "mjx" on a GPU. Absent keys of sweep, tune and calibrate
-  configs take it."""
+  """One rule (configs.default_backend): "mjx" under a cone the C backend's equivalence does
+  not hold under; under one it holds under, "c" on a CPU and "mjx" on a GPU, and "mjx" with
+  the wall window. Absent keys of sweep, tune and calibrate configs and run's flag take it."""
   import tomllib
 
   from mjx_explorer.study import calibrate, configs
-  assert configs.C_EQUIVALENT is False  # the Panda sample fails (docs/BENCHMARKS.md)
+  assert "pyramidal" not in configs.C_EQUIVALENT_CONES  # the engines' friction differs (M15)
   assert configs.default_backend("cpu") == configs.default_backend("gpu") == "mjx"
   assert configs.parse_sweep(tomllib.loads(SWEEP)).backend == "mjx"
   assert configs.parse_tune(tomllib.loads(TUNE)).backend == "mjx"
   assert calibrate.parse(tomllib.loads(CALIBRATE)).backend == "mjx"
-  monkeypatch.setattr(configs, "C_EQUIVALENT", True)
-  assert (configs.default_backend("cpu"), configs.default_backend("gpu")) == ("c", "mjx")
-  assert configs.parse_tune(tomllib.loads(TUNE)).backend == configs.default_backend()
+  monkeypatch.setattr(configs, "C_EQUIVALENT_CONES", ("elliptic",))
+  assert (configs.default_backend("cpu", "elliptic"), configs.default_backend("gpu", "elliptic"),
+          configs.default_backend("cpu", "elliptic", window=16),
+          configs.default_backend("cpu")) == ("c", "mjx", "mjx", "mjx")
+  elliptic = configs.parse_sweep(tomllib.loads('cone = "elliptic"\n' + SWEEP))
+  assert elliptic.backend == configs.default_backend(cone="elliptic") == "c"  # this is a CPU
+  windowed = configs.parse_sweep(tomllib.loads('cone = "elliptic"\nwindow = 16\n' + SWEEP))
+  assert windowed.backend == "mjx"
+  assert configs.parse_tune(tomllib.loads(TUNE)).backend == "mjx"  # tune has no cone
+  monkeypatch.setattr(configs, "C_EQUIVALENT_CONES", tuple(configs.scene_lib.CONES))
+  assert configs.parse_tune(tomllib.loads(TUNE)).backend == "c"
+
+
+def test_run_takes_the_default_backend_rule(monkeypatch):
+  """``run`` without --backend asks configs.default_backend with its --cone and --window."""
+  from mjx_explorer import cli
+  from mjx_explorer.study import configs
+  asked = []
+
+  class Stop(Exception):
+    pass
+
+  def rule(platform=None, cone="pyramidal", window=0):
+    asked.append((cone, window))
+    raise Stop
+  monkeypatch.setattr(configs, "default_backend", rule)
+  with pytest.raises(Stop):
+    cli.main(["run", "--robot", "peg", "--maze", "l_corner", "--cone", "elliptic",
+              "--no-plot", "--quiet", "--out", "/nonexistent/never"])
+  assert asked == [("elliptic", 0)]
 
 
 TUNE = """\

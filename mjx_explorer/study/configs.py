@@ -28,25 +28,29 @@ from mjx_explorer.world import fields as fields_lib
 ROBOTS = ("panda", "peg")
 BACKENDS = ("mjx", "c")
 """Physics backends (``rollout.RolloutConfig.backend``; ``c`` is MuJoCo C, experimental)."""
-C_EQUIVALENT = False
-"""Whether the C backend passes its equivalence sweep on the issue's Panda sample
-(scripts/backend_equivalence.py, docs/BENCHMARKS.md "C physics backend"). It fails, for MJX's
-contacts near zero distance (docs/BENCHMARKS.md "Why they part"): MJX's capsule-box collision
-drops grazing contacts MuJoCo C finds, and capsule-capsule contacts flip by float32 rounding;
-and under the default pyramidal cone the two engines orient each contact's friction pyramid
-differently (docs/FIDELITY.md M15). Under the elliptic cone it fails by one outcome (3 changed
-against the 1 um shifts' 2 and 3, session 14).
+C_EQUIVALENT_CONES: tuple[str, ...] = ()
+"""The friction cones under which the C backend passes its equivalence sweep on the issue's
+Panda sample (scripts/backend_equivalence.py, docs/BENCHMARKS.md "C physics backend"); none
+yet. Under the default pyramidal cone it fails: the two engines orient each contact's
+friction pyramid differently (docs/FIDELITY.md M15), and MJX's capsule-box collision drops
+grazing contacts MuJoCo C finds. Under the elliptic cone seed 25 failed ``passed`` by one
+outcome (session 14); the fresh seed 26 is judged by ``equivalence.passed_spread``.
 """
 
 
-def default_backend(platform: str | None = None) -> str:
-  """The one default of ``backend`` (sweep, calibrate, census, tune): ``"c"`` on a CPU once
-  the C backend's equivalence holds (``C_EQUIVALENT``), else ``"mjx"``; ``"mjx"`` on a GPU.
+def default_backend(platform: str | None = None, cone: str = "pyramidal",
+                    window: int = 0) -> str:
+  """The one default of ``backend`` (run, sweep, calibrate, census, tune): ``"c"`` on a CPU
+  for a scene whose friction ``cone`` is one the C backend's equivalence holds under
+  (``C_EQUIVALENT_CONES``) and that holds every wall (``window`` 0: the window is MJX's);
+  else ``"mjx"``; ``"mjx"`` on a GPU. Configs without a cone (tune, calibrate, census) are
+  pyramidal.
 
   ``platform``: jax's platform (``"cpu"``, ``"gpu"``, ...); None asks jax, but only when the
-  answer could matter (jax's backend is not created while ``C_EQUIVALENT`` is False).
+  answer could matter (jax's backend is not created for a cone outside
+  ``C_EQUIVALENT_CONES``).
   """
-  if not C_EQUIVALENT:
+  if cone not in C_EQUIVALENT_CONES or window:
     return "mjx"
   if platform is None:
     import jax  # noqa: PLC0415
@@ -56,8 +60,8 @@ def default_backend(platform: str | None = None) -> str:
 
 def backend_field() -> Field:
   """The ``backend`` key of every config that runs rollouts (its default: ``default_backend``)."""
-  return Field("choice", None, choices=BACKENDS, absent="default_backend(): mjx while the C "
-               "backend's equivalence fails",
+  return Field("choice", None, choices=BACKENDS, absent="default_backend(): c on a CPU under "
+               "a cone in C_EQUIVALENT_CONES without the window, else mjx",
                unit="physics: mjx, or c = MuJoCo C under the same JAX controller "
                "(experimental, no window; loop/backend_c.py)")
 ESTIMATORS = ("grad", "zeroth", "blend", "es")
@@ -287,7 +291,7 @@ def parse_sweep(data: Mapping, source: str = "<config>") -> SweepConfig:
   # read (a reading under "robust", a variant outside "switch", ...) is refused
   user_input.check_read({"params": fixed, "grid": dict(grid), "random": dict(rand)}, source,
                         c["planner"], c["robot"])
-  c["backend"] = c["backend"] or default_backend()
+  c["backend"] = c["backend"] or default_backend(cone=c["cone"], window=c["window"])
   if c["backend"] == "c" and c["window"]:
     raise error(source, "backend", "'c' holds every wall in its C models; the wall window "
                 "(window > 0) is MJX's: set window = 0 or backend = \"mjx\"")
