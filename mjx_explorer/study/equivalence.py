@@ -169,7 +169,8 @@ def passed_spread(cmp: dict) -> bool:
   perturbations that rule fails the variant two times in three (it must be the smallest of
   three counts), so it cannot tell a variant that is as good as a rounding perturbation from
   a worse one. Here an exchangeable variant fails the count at most one time in five (the
-  largest of five counts; ties pass) and each metric likewise, while a systematic
+  largest of five counts; ties pass) and each metric likewise (the five together more
+  often, by how much they correlate), while a systematic
   difference (the pyramidal cone's: 9 outcomes against 2 and 3, F_avg 7 N off; docs/
   BENCHMARKS.md) still fails it."""
   return (cmp["overflow"] == 0 and len(cmp["window_differs"]) <= max(cmp["shift_counts"])
