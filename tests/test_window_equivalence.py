@@ -227,5 +227,6 @@ def test_backend_table_gives_the_spread_verdict_with_four_probes(tmp_path):
   text = weq.backend_table(tmp_path, {"data": data})
   assert "| shift+half |" in text and "| shift-half |" in text
   assert "passed_spread" in text and "**PASS**, the C backend changing 2 outcomes" in text
+  assert "beyond the probes' largest and the tolerance: none." in text
   two = weq.backend_table(tmp_path, {"data": ", ".join(f"{n}={n}.csv" for n in ("mjx", "c", "shift+", "shift-"))})
   assert "passed_spread" not in two

@@ -238,10 +238,12 @@ def backend_compare(tables: dict) -> dict:
 def spread_line(cmp: dict, variant: str) -> str:
   """The verdict of ``passed_spread`` in a line of the report."""
   counts = ", ".join(f"{s} {n}" for s, n in zip(cmp["shifts"], cmp["shift_counts"]))
+  beyond = [m for m in TOLERANCE if not within(cmp, m)]
   return (f"- Spread criterion (`passed_spread`, registered 2026-12-25 before seed 26 ran): "
           f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**; outcomes changed by {variant} "
-          f"{len(cmp['window_differs'])}, by the probes {counts} (at most the largest), and "
-          "every metric within the probes' largest or the tolerance.\n")
+          f"{len(cmp['window_differs'])}, by the probes {counts} (it passes at most the "
+          "largest); metrics beyond the probes' largest and the tolerance: "
+          f"{', '.join(beyond) or 'none'}.\n")
 
 
 def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) -> str:
@@ -455,7 +457,9 @@ def backend_table(root: Path, meta) -> str:
             f"{len(cmp['robust_differs'])} of them on instances no shift changes.", "",
             f"Largest difference from MJX over the {cmp['complete']} instances every run "
             "completes and no shift changes:", "",
-            "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |",
+            ("| metric | C backend | largest of the four probes | tolerance | C within the "
+             "probes or tolerance |" if len(cmp["shifts"]) > 2 else
+             "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |"),
             "|---|---:|---:|---:|---|", metric_rows(cmp), "",
             f"The criterion (`study.equivalence.passed`, the wall window's): "
             f"**{'PASS' if passed(cmp) else 'FAIL'}**"
@@ -467,7 +471,9 @@ def backend_table(root: Path, meta) -> str:
                   "2026-12-25 before seed 26 ran; the verdict for this sample): "
                   f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**, the C backend changing "
                   f"{len(cmp['window_differs'])} outcomes against the probes' "
-                  + ", ".join(map(str, cmp["shift_counts"])) + ".")
+                  + ", ".join(map(str, cmp["shift_counts"]))
+                  + "; metrics beyond the probes' largest and the tolerance: "
+                  + (", ".join(m for m in TOLERANCE if not within(cmp, m)) or "none") + ".")
   return "\n".join(lines)
 
 
