@@ -34,7 +34,8 @@ Panda sample (scripts/backend_equivalence.py, docs/BENCHMARKS.md "C physics back
 yet. Under the default pyramidal cone it fails: the two engines orient each contact's
 friction pyramid differently (docs/FIDELITY.md M15), and MJX's capsule-box collision drops
 grazing contacts MuJoCo C finds. Under the elliptic cone seed 25 failed ``passed`` by one
-outcome (session 14); the fresh seed 26 is judged by ``equivalence.passed_spread``.
+outcome (session 14), and the fresh seed 26 failed ``equivalence.passed_spread``, registered
+before it ran (2 outcomes changed against the four probes' largest 1; session 15).
 """
 
 
