@@ -15,6 +15,11 @@ outcomes than either 1 um shift does, and over the instances that every run comp
 no shift changes, no metric differs from MJX's by more than under the shifts (or the
 tolerances of ``equivalence.TOLERANCE``). Writes OUT/equivalence.md.
 
+``--spread``: the criterion ``equivalence.passed_spread`` (registered before seed 26 ran,
+docs/BENCHMARKS.md): two more MJX runs, ``shift+half`` / ``shift-half`` (+-0.5 um), and C held
+to the largest of the four probes' outcome counts and metric differences; the exit status is
+its verdict.
+
 The entry point of ``mjx_explorer.study.equivalence.backend_main``.
 """
 
