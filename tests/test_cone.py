@@ -103,7 +103,8 @@ def test_the_cone_changes_the_simulation(steps):
 BASE = 'instances = 2\nrobot = "peg"\nduration = 1.0\n[world]\nmazes = ["l_corner"]\n'
 
 
-def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_path, capsys):
+def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_path, capsys,
+                                                                          monkeypatch):
   from mjx_explorer.study import replay  # noqa: PLC0415
   from mjx_explorer.study import results  # noqa: PLC0415
   from mjx_explorer.study import sweep  # noqa: PLC0415
@@ -116,7 +117,13 @@ def test_a_sweep_config_carries_the_cone_to_the_scene_manifest_and_replay(tmp_pa
     assert scene.cone == config.cone
     man = results.manifest(config, scene)
     assert ("cone" in man["scene"]) is (config.cone != "pyramidal")
+    # which elliptic Hessian MJX used, only where the cone is elliptic
+    assert man.get("engine") == ({"elliptic_hessian": "per-contact"}
+                                 if config.cone == "elliptic" else None)
     assert replay.scene_of(man, config) == scene
+  monkeypatch.setattr(results.scene_lib, "ELLIPTIC_HESSIAN", False)  # MJX_EXPLORER_STOCK_ELLIPTIC=1
+  assert results.manifest(ell, sweep.scene_config(ell, sweep.plan(ell)))["engine"] == {
+      "elliptic_hessian": "mjx"}
   bad = scene_options.write_config(tmp_path, 'cone = "round"\n' + BASE)
   one_line.assert_one_line(cli.main, ["sweep", str(bad), "--out", str(tmp_path / "o")], "cone",
                            capsys)

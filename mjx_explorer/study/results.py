@@ -29,6 +29,7 @@ from mjx_explorer.study import files
 from mjx_explorer.study import integrity
 from mjx_explorer.study.configs import SweepConfig
 from mjx_explorer.world import fields as fields_lib
+from mjx_explorer.world import scene as scene_lib
 
 FORMAT = "mjx-explorer-sweep/2"  # 2: contact fields (walls at the instance friction)
 
@@ -237,7 +238,17 @@ def manifest(config: SweepConfig, scene, dim: int = 2) -> dict:
                     **({"peg": scene.peg} if scene.peg != "capsule" else {}),
                     **({"cone": scene.cone} if scene.cone != "pyramidal" else {})},
           "columns": list(columns(dim)), "devices": devices(),
+          # under the elliptic cone, which Newton Hessian MJX used (not checked on resume:
+          # the two differ by float32 rounding); absent under the pyramid, where they are one
+          **({"engine": engine()} if scene.cone == "elliptic" else {}),
           "inputs": integrity.inputs(config.to_dict())}
+
+
+def engine() -> dict:
+  """What the manifest of an elliptic-cone sweep records of MJX's solver: whether its Newton
+  Hessian was summed per contact (``compat.elliptic_newton_gradient``, the default) or was
+  MJX's own dense one (``MJX_EXPLORER_STOCK_ELLIPTIC=1``); ``scene.ELLIPTIC_HESSIAN``."""
+  return {"elliptic_hessian": "per-contact" if scene_lib.ELLIPTIC_HESSIAN else "mjx"}
 
 
 def check_inputs(path: Path, old: Mapping) -> None:
