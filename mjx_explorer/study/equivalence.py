@@ -235,20 +235,24 @@ def backend_compare(tables: dict) -> dict:
                   **{s: tables[s] for s in shift_runs(tables)}})
 
 
-def spread_line(cmp: dict, variant: str) -> str:
-  """The verdict of ``passed_spread`` in a line of the report."""
-  counts = ", ".join(f"{s} {n}" for s, n in zip(cmp["shifts"], cmp["shift_counts"]))
-  beyond = [m for m in TOLERANCE if not within(cmp, m)]
-  return (f"- Spread criterion (`passed_spread`, registered 2026-12-25 before seed 26 ran): "
-          f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**; outcomes changed by {variant} "
-          f"{len(cmp['window_differs'])}, by the probes {counts} (it passes at most the "
-          "largest); metrics beyond the probes' largest and the tolerance: "
-          f"{', '.join(beyond) or 'none'}.\n")
+def has_spread(cmp: dict) -> bool:
+  """Whether ``cmp`` compared the four probes of ``passed_spread``."""
+  return set(SPREAD_SHIFTS) <= set(cmp["shifts"])
+
+
+def spread_verdict(cmp: dict) -> str:
+  """The verdict of ``passed_spread`` with its counts and the metrics beyond the probes (the
+  report's line and the documents' table)."""
+  return (f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**, the C backend changing "
+          f"{len(cmp['window_differs'])} outcomes against the probes' "
+          + ", ".join(map(str, cmp["shift_counts"]))
+          + "; metrics beyond the probes' largest and the tolerance: "
+          + (", ".join(m for m in TOLERANCE if not within(cmp, m)) or "none"))
 
 
 def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) -> str:
   rows = metric_rows(cmp)
-  spread = len(cmp["shifts"]) == len(SPREAD_SHIFTS)
+  spread = has_spread(cmp)
   probes = (", ".join(f"{SPREAD_SHIFTS[s] * shift * 1e6:+g}" for s in cmp["shifts"])
             + " um" if spread else f"+-{shift * 1e6:g} um")
   return (
@@ -267,7 +271,8 @@ def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) ->
       f"{cmp['shift_counts'][1]}.\n"
       f"- **{'PASS' if passed(cmp) else 'FAIL'}** (no more outcomes changed than by "
       "either shift, no metric moved further than by the shifts or the tolerance).\n"
-      + (spread_line(cmp, "the C backend") if spread else "") +
+      + (f"- Spread criterion (`passed_spread`, registered 2026-12-25 before seed 26 ran; "
+         f"probes {', '.join(cmp['shifts'])}): {spread_verdict(cmp)}.\n" if spread else "") +
       f"- Wall time (compile included): " +
       ", ".join(f"{r} {seconds[r]:.0f} s" for r in backend_runs(spread) if r in seconds)
       + ".\n\n"
@@ -458,7 +463,7 @@ def backend_table(root: Path, meta) -> str:
             f"Largest difference from MJX over the {cmp['complete']} instances every run "
             "completes and no shift changes:", "",
             ("| metric | C backend | largest of the four probes | tolerance | C within the "
-             "probes or tolerance |" if len(cmp["shifts"]) > 2 else
+             "probes or tolerance |" if has_spread(cmp) else
              "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |"),
             "|---|---:|---:|---:|---|", metric_rows(cmp), "",
             f"The criterion (`study.equivalence.passed`, the wall window's): "
@@ -466,14 +471,10 @@ def backend_table(root: Path, meta) -> str:
             + (f", with {shifts[0]} standing in for both shifts "
                f"({meta.get('missing', 'the other is missing')})" if len(shifts) == 1 else "")
             + "."]
-  if set(SPREAD_SHIFTS) <= set(shifts):
+  if has_spread(cmp):
     lines[-1] += (" The spread criterion (`study.equivalence.passed_spread`, registered "
                   "2026-12-25 before seed 26 ran; the verdict for this sample): "
-                  f"**{'PASS' if passed_spread(cmp) else 'FAIL'}**, the C backend changing "
-                  f"{len(cmp['window_differs'])} outcomes against the probes' "
-                  + ", ".join(map(str, cmp["shift_counts"]))
-                  + "; metrics beyond the probes' largest and the tolerance: "
-                  + (", ".join(m for m in TOLERANCE if not within(cmp, m)) or "none") + ".")
+                  f"{spread_verdict(cmp)}.")
   return "\n".join(lines)
 
 
