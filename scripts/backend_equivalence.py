@@ -20,6 +20,12 @@ docs/BENCHMARKS.md): two more MJX runs, ``shift+half`` / ``shift-half`` (+-0.5 u
 to the largest of the four probes' outcome counts and metric differences; the exit status is
 its verdict.
 
+``--rate``: the criterion ``equivalence.passed_rate`` (registered before seed 27 ran, at GPU
+scale: examples/backend_equivalence_panda_elliptic_seed27_gpu.toml): the four probes of
+``--spread``, a 95 % bound on C's rate of changed outcomes against theirs, the metrics'
+quantiles. ``--together``: the MJX runs asked for as one batch (``sweep.run_together``; for
+a GPU, where five times the lanes cost little more).
+
 The entry point of ``mjx_explorer.study.equivalence.backend_main``.
 """
 

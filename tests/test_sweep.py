@@ -5,6 +5,7 @@ compiled program (``runner.runner_for`` caches it per process), so the file comp
 the sweep and the traced replay.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -312,3 +313,36 @@ def test_replay_reproduces_the_row(ref, tmp_path, capsys):
     man_path.write_text(json.dumps(man, indent=1) + "\n")
   assert cli.main(["run", "--replay", f"{csv_path}:99", "--out", str(out)]) == 2
   assert "index 99 not in" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ (5) sweeps side by side
+
+
+def test_sweeps_run_together_write_what_their_own_runs_write(ref, tmp_path):
+  """``sweep.run_together`` (the equivalence studies' probes as one GPU batch): two sweeps of
+  chunk 2 side by side, so each call has the 4 lanes of the reference's program. Sweep ``a``
+  is the reference's config re-chunked: its rows are the reference's, the chunk column
+  aside. Sweep ``b`` moves every start by 1 um. Each folder is an ordinary sweep folder that
+  ``run`` finds complete; sweeps that differ in their rollout are refused."""
+  _, config, result = ref
+  a = configs.parse_sweep({**config.to_dict(), "chunk": 2}, "a.toml")
+  lo, hi = a.lateral
+  b = dataclasses.replace(a, lateral=(lo + 1e-6, hi + 1e-6))
+  outs = {"a": tmp_path / "a", "b": tmp_path / "b"}
+  got = sweep.run_together({"a": a, "b": b}, outs)
+  assert got["a"].complete and got["b"].complete and got["a"].ran_chunks == (0, 1, 2, 3, 4)
+  assert got["a"].programs == 1
+
+  def rows(out, cfg):
+    return results_lib.read_results(out / "results.csv", cfg)[0].rows()
+
+  want, ra, rb = rows(result.out, config), rows(outs["a"], a), rows(outs["b"], b)
+  drop = lambda r: {k: v for k, v in r.items() if k != "chunk"}  # noqa: E731
+  assert [drop(r) for r in ra] == [drop(r) for r in want]
+  assert [float(y["lateral"]) - float(x["lateral"]) for x, y in zip(ra, rb)] == pytest.approx(
+      [1e-6] * 10, abs=1e-9)
+  assert sweep.run(b, outs["b"]).ran_chunks == ()
+  assert json.loads((outs["b"] / "summary.json").read_text())["overall"]["n"] == 10
+  with pytest.raises(ValueError, match="c: duration differs from a's"):
+    sweep.run_together({"a": a, "c": dataclasses.replace(a, duration=4.0)},
+                       {"a": tmp_path / "x", "c": tmp_path / "y"})

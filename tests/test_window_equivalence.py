@@ -230,3 +230,45 @@ def test_backend_table_gives_the_spread_verdict_with_four_probes(tmp_path):
   assert "beyond the probes' largest and the tolerance: none." in text
   two = weq.backend_table(tmp_path, {"data": ", ".join(f"{n}={n}.csv" for n in ("mjx", "c", "shift+", "shift-"))})
   assert "passed_spread" not in two
+
+
+@pytest.mark.parametrize("changed,probes", [(3, [2, 1, 1, 1]), (25, [20, 31, 24, 27]),
+                                            (0, [5, 0, 2, 1]), (60, [10, 12, 9, 11])])
+def test_rate_bound_is_the_clopper_pearson_bound_of_the_conditional_binomial(changed, probes):
+  """``rate_bound``: given c + S changes, c ~ Binomial(c + S, r / (r + k)); at the bound
+  r_u the chance of c or fewer is 5 % (the oracle: scipy's binomial CDF), and a larger count
+  for the variant gives a larger bound."""
+  from scipy import stats
+  r = weq.rate_bound(changed, probes)
+  k, n = len(probes), changed + sum(probes)
+  assert stats.binom.cdf(changed, n, r / (r + k)) == pytest.approx(0.05, rel=1e-6)
+  assert weq.rate_bound(changed + 1, probes) > r
+  assert weq.rate_bound(0, [0, 0, 0, 0]) == 0.0 and weq.rate_bound(2, [0, 0, 0, 0]) == float("inf")
+
+
+def _rate_tables(n, c_flips, probe_flips, c_shift=0.0):
+  """``n`` instances, all successes on MJX (CT 10 s); the C run flips the first ``c_flips``
+  to timeouts, probe k flips ``probe_flips[k]`` instances from the end; on the rest the C
+  run moves CT by ``c_shift`` and probe k by 0.01 (k + 1) s."""
+  mjx = _table(["success"] * n, [10.0] * n)
+  c = ["timeout"] * c_flips + ["success"] * (n - c_flips)
+  tables = {"mjx": mjx, "c": _table(c, [10.0 + c_shift] * n)}
+  for k, name in enumerate(weq.SPREAD_SHIFTS):
+    f = probe_flips[k]
+    tables[name] = _table(["success"] * (n - f) + ["timeout"] * f, [10.0 + 0.01 * (k + 1)] * n)
+  return weq.backend_compare(tables)
+
+
+def test_rate_criterion_bounds_the_change_rate_and_the_metric_quantiles():
+  """``passed_rate`` (registered before seed 27 ran): C as good as a probe passes, C
+  changing outcomes three times as often fails, and so does a CT quantile beyond twice the
+  probes' mean (0.025 s) and the 0.05 s tolerance; without the four probes it cannot pass."""
+  as_probe = _rate_tables(2000, 25, [24, 26, 23, 27])
+  assert weq.rate_bound(25, [24, 26, 23, 27]) < weq.RATE_MARGIN and weq.passed_rate(as_probe)
+  assert not weq.passed_rate(_rate_tables(2000, 75, [24, 26, 23, 27]))
+  assert weq.passed_rate(_rate_tables(2000, 25, [24, 26, 23, 27], c_shift=0.049))
+  assert not weq.passed_rate(_rate_tables(2000, 25, [24, 26, 23, 27], c_shift=0.06))
+  assert "**FAIL**" in weq.rate_verdict(_rate_tables(2000, 25, [24, 26, 23, 27], c_shift=0.06))
+  two = {k: v for k, v in as_probe.items()}
+  two["shifts"] = ["shift+", "shift-"]
+  assert not weq.passed_rate(two)

@@ -177,6 +177,72 @@ def passed_spread(cmp: dict) -> bool:
           and all(within(cmp, m) for m in TOLERANCE))
 
 
+RATE_MARGIN = 2.0
+"""``passed_rate``'s margin: the variant may change outcomes at up to twice a probe's rate,
+and move a metric's quantile up to twice the probes' mean (or the tolerance)."""
+RATE_CONFIDENCE = 0.95
+"""``passed_rate``'s one-sided confidence for the rate-ratio bound."""
+
+
+def rate_bound(changed: int, probe_counts: Sequence[int],
+               confidence: float = RATE_CONFIDENCE) -> float:
+  """One-sided upper confidence bound on r, the variant's rate of changed outcomes over one
+  probe's, from Poisson counts. Given c + S changes in all (c the variant's, S the ``k``
+  probes' together), c is Binomial(c + S, r / (r + k)); the Clopper-Pearson upper bound p_u
+  of that proportion gives r_u = k p_u / (1 - p_u). 0 where nothing changed at all, inf
+  where only the variant changed outcomes."""
+  from scipy import stats  # noqa: PLC0415
+  k, total = len(probe_counts), changed + sum(probe_counts)
+  if total == 0:
+    return 0.0
+  if changed == total:
+    return float("inf")
+  p = float(stats.beta.ppf(confidence, changed + 1, total - changed))
+  return k * p / (1.0 - p)
+
+
+def rate_quantiles_ok(cmp: dict, metric: str) -> bool:
+  """Every quantile (``ROUTE_QUANTILES``) of |variant - reference| in ``metric`` at most
+  ``RATE_MARGIN`` times the probes' mean at that quantile, or the tolerance."""
+  q = cmp["quantiles"]
+  return all(v <= max(RATE_MARGIN * float(np.mean([q[s][metric][i] for s in cmp["shifts"]])),
+                      TOLERANCE[metric])
+             for i, v in enumerate(q["window"][metric]))
+
+
+def passed_rate(cmp: dict) -> bool:
+  """The rate criterion, registered on 2026-12-25 (session 16) before the GPU-scale sample
+  ``examples/backend_equivalence_panda_elliptic_seed27_gpu.toml`` (2048 instances) ran, for
+  the C backend (issue 25). The four probes of ``passed_spread`` (``SPREAD_SHIFTS``); 0
+  overflows; the 95 % upper bound on the variant's rate of changed outcomes over one
+  probe's (``rate_bound``) at most ``RATE_MARGIN``; and per metric every quantile of
+  ``ROUTE_QUANTILES`` within ``rate_quantiles_ok``.
+
+  Why: on 48 instances a rank (``passed_spread``: no more changes than the most-changing
+  probe) cannot tell a variant as good as rounding from a worse one, and the two fresh seeds
+  gave 5 changes in 96 against 1.2 per probe per 48, P about 0.09 under the probes' rate.
+  With some 25-50 changes per probe (the 1-2.5 % per probe of seeds 25-26 on 2048), this
+  test passes a variant exactly as good as a probe 90-99 % of the time and one that changes
+  outcomes twice as often about 5 % of the time (simulated from Poisson counts). The
+  quantiles replace the maxima, which over thousands of instances are each one route flip
+  (``passed_routes``' reason)."""
+  return (has_spread(cmp) and cmp["overflow"] == 0
+          and rate_bound(len(cmp["window_differs"]), cmp["shift_counts"]) <= RATE_MARGIN
+          and all(rate_quantiles_ok(cmp, m) for m in TOLERANCE))
+
+
+def rate_verdict(cmp: dict) -> str:
+  """The verdict of ``passed_rate`` with its counts and bound (the report's line)."""
+  bound = rate_bound(len(cmp["window_differs"]), cmp["shift_counts"])
+  return (f"**{'PASS' if passed_rate(cmp) else 'FAIL'}**, the C backend changing "
+          f"{len(cmp['window_differs'])} of {cmp['n']} outcomes against the probes' "
+          + ", ".join(map(str, cmp["shift_counts"]))
+          + f"; the rate ratio's {RATE_CONFIDENCE:.0%} upper bound {bound:.3g} (margin "
+          f"{RATE_MARGIN:g}); metrics with a quantile beyond {RATE_MARGIN:g}x the probes' "
+          "mean and the tolerance: "
+          + (", ".join(m for m in TOLERANCE if not rate_quantiles_ok(cmp, m)) or "none"))
+
+
 def metric_rows(cmp: dict) -> str:
   """The report's table rows: per metric, the variant's largest difference, the shifts',
   the tolerance and whether the variant stays within them (also the C backend's report)."""
@@ -272,10 +338,11 @@ def backend_report(cfg, shift: float, cmp: dict, seconds: dict, command: str) ->
       f"- **{'PASS' if passed(cmp) else 'FAIL'}** (no more outcomes changed than by "
       "either shift, no metric moved further than by the shifts or the tolerance).\n"
       + (f"- Spread criterion (`passed_spread`, registered 2026-12-25 before seed 26 ran; "
-         f"probes {', '.join(cmp['shifts'])}): {spread_verdict(cmp)}.\n" if spread else "") +
+         f"probes {', '.join(cmp['shifts'])}): {spread_verdict(cmp)}.\n" if spread else "")
+      + (f"- Rate criterion (`passed_rate`, registered 2026-12-25 before seed 27 ran): "
+         f"{rate_verdict(cmp)}.\n" if spread else "") +
       f"- Wall time (compile included): " +
-      ", ".join(f"{r} {seconds[r]:.0f} s" for r in backend_runs(spread) if r in seconds)
-      + ".\n\n"
+      ", ".join(f"{r} {v:.0f} s" for r, v in seconds.items()) + ".\n\n"
       f"Largest difference from MJX over the {cmp['complete']} robust instances every run "
       "completes:\n\n"
       "| metric | C backend | 1 um shift | tolerance | C within shift or tolerance |\n"
@@ -351,6 +418,7 @@ def cmd_window(args) -> int:
 
 
 def cmd_backend(args) -> int:
+  args.spread = args.spread or args.rate
   known = backend_runs(args.spread)
   runs = chosen_runs(args.runs, known)
   base = configs.load_sweep(args.config)
@@ -360,14 +428,23 @@ def cmd_backend(args) -> int:
       "c": dataclasses.replace(base, window=0, backend="c"),
       **shifted(base, args.shift, SPREAD_SHIFTS if args.spread else None, backend="mjx"),
   }
-  seconds = run_variants(variants, runs, out, base.instances)
+  together = [r for r in runs if r != "c"] if args.together else []
+  seconds = run_variants(variants, [r for r in runs if r not in together], out, base.instances)
+  if together:
+    t0 = time.time()
+    print(f"{', '.join(together)} together: {len(together)} x {base.instances} instances",
+          flush=True)
+    sweep.run_together({r: variants[r] for r in together}, {r: out / r for r in together})
+    seconds[" + ".join(together) + " (one batch)"] = time.time() - t0
+    print(f"  {time.time() - t0:.0f} s", flush=True)
   if not all_complete(out, known):
     return 0
   cmp = backend_compare({r: results.read_table(out / r / "results.csv") for r in known})
   text = backend_report(base, args.shift, cmp, seconds, args.command)
   (out / "equivalence.md").write_text(text)
   print(text)
-  return 0 if (passed_spread if args.spread else passed)(cmp) else 1
+  verdict = passed_rate if args.rate else passed_spread if args.spread else passed
+  return 0 if verdict(cmp) else 1
 
 
 def window_parser(prog: str = "window_equivalence.py") -> entry.Parser:
@@ -396,6 +473,12 @@ def backend_parser(prog: str = "backend_equivalence.py") -> entry.Parser:
   p.add_argument("--spread", action="store_true",
                  help="judge by passed_spread: four probes (shift+, shift-, shift+half, "
                       "shift-half: +-1 and +-0.5 x --shift), the exit status its verdict")
+  p.add_argument("--rate", action="store_true",
+                 help="judge by passed_rate (the four probes of --spread, a bound on C's rate "
+                      "of changed outcomes against theirs), the exit status its verdict")
+  p.add_argument("--together", action="store_true",
+                 help="run the MJX runs asked for as one batch (sweep.run_together: a GPU "
+                      "call for all of them); C on its own")
   p.add_argument("--runs", nargs="+", default=None, metavar="RUN",
                  help="run only these of mjx, c, shift+, shift- (with --spread also "
                       "shift+half, shift-half; two processes on two cores, or a GPU call at "

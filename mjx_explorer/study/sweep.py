@@ -270,11 +270,8 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
     rows = [results_lib.row_cells(p, met, j) for j, p in enumerate(batch.real)]
     if len(rows[0]) != len(columns):  # rollout.metrics and metric_columns() disagree
       raise RuntimeError(f"a row has {len(rows[0])} cells, the header {len(columns)}")
-    text = "".join(results_lib.csv_line(r) for r in rows)
     if primary:
-      if not csv_path.exists() or csv_path.stat().st_size == 0:
-        text = results_lib.csv_line(columns) + text
-      results_lib.append(csv_path, text)
+      _append_rows(csv_path, columns, rows)
     ran.append(todo[i])
     if on_chunk is not None:
       on_chunk(todo[i])
@@ -289,6 +286,14 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
   n_prog = runner.programs if runner is not None else 0
   if not primary:  # another host's process: it computed, process 0 wrote
     return SweepResult(out, tuple(ran), (), n_prog, len(ran) == int(np.sum(pending)), None)
+  complete, summary = _finish(config, out, dim, quiet, n_prog)
+  return SweepResult(out, tuple(ran), tuple(sorted(done)), n_prog, complete, summary)
+
+
+def _finish(config: SweepConfig, out: Path, dim: int, quiet: bool,
+            n_prog: int) -> tuple[bool, dict | None]:
+  """Once ``out/results.csv`` holds every instance: its summary.json and summary.md."""
+  csv_path = out / "results.csv"
   final, _ = results_lib.read_results(csv_path, config, dim)
   complete = len(final.lines) == config.instances
   summary = None
@@ -305,7 +310,94 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
   elif not quiet:
     print(f"stopped: {len(final.lines)}/{config.instances} instances in {csv_path}; "
           "run the same command to resume", file=sys.stderr)
-  return SweepResult(out, tuple(ran), tuple(sorted(done)), n_prog, complete, summary)
+  return complete, summary
+
+
+TOGETHER_SAME = ("robot", "peg", "cone", "duration", "planner", "backend", "chunk",
+                 "instances", "window", "window_every")
+"""What the sweeps of ``run_together`` must share: one scene, one rollout, one chunking."""
+
+
+def _append_rows(csv_path: Path, columns, rows) -> None:
+  text = "".join(results_lib.csv_line(r) for r in rows)
+  if not csv_path.exists() or csv_path.stat().st_size == 0:
+    text = results_lib.csv_line(columns) + text
+  results_lib.append(csv_path, text)
+
+
+def run_together(configs: dict[str, SweepConfig], outs: dict[str, Path],
+                 quiet: bool = True) -> dict[str, SweepResult]:
+  """Several sweeps of one scene and one rollout as ONE batch: chunk ``c`` of every sweep
+  side by side in one call (``len(configs) x chunk`` lanes), each sweep's rows appended to
+  its own folder ``outs[label]`` as the call finishes, and its summary written once it is
+  complete; the folders are those ``run`` writes (it resumes them, and they resume here).
+
+  For a GPU, where a batch of several times ``chunk`` lanes costs little more than one of
+  ``chunk`` (the equivalence studies' start-shift probes: the same sample four times over,
+  each start moved by a micrometre). An instance's result is the one ``run`` gives up to the
+  rounding of another batch size (lanes do not interact). One process only (no hosts).
+
+  Raises:
+    ValueError: the sweeps differ in one of ``TOGETHER_SAME`` or in their scene.
+  """
+  labels = list(configs)
+  first = configs[labels[0]]
+  for k in labels[1:]:
+    for f in TOGETHER_SAME:
+      if getattr(configs[k], f) != getattr(first, f):
+        raise ValueError(f"run_together: {k}: {f} differs from {labels[0]}'s")
+  planned = {k: plan(c) for k, c in configs.items()}
+  scenes = {k: scene_config(configs[k], planned[k]) for k in labels}
+  scene = scenes[labels[0]]
+  if any(s != scene for s in scenes.values()):
+    raise ValueError("run_together: the sweeps need one scene (the same mazes)")
+  dim = planner_dim(planned[labels[0]], scene)
+  columns = results_lib.columns(dim)
+  done = {}
+  for k in labels:
+    out = Path(outs[k])
+    files_lib.out_folder(out, "--out")
+    if not (out / "sweep.json").exists():
+      check_starts(configs[k], planned[k], scene)
+    done[k] = results_lib.complete_chunks(configs[k], results_lib.prepare_folder(
+        out, configs[k], scene, dim))
+  todo = [c for c in range(first.n_chunks) if any(c not in done[k] for k in labels)]
+  size = first.chunk
+  part = {c: {k: planned[k][c * size:(c + 1) * size] for k in labels} for c in todo}
+  if not quiet:
+    print(f"sweeps {', '.join(labels)} together: {first.instances} instances each in "
+          f"{len(todo)} call(s) of {len(labels)} x {size} lanes; backend {first.backend}",
+          file=sys.stderr)
+  cfg = rollout_lib.RolloutConfig(scene=scene, duration=first.duration, planner=first.planner,
+                                  backend=first.backend)
+  runner = runner_lib.runner_for(cfg) if todo else None
+  ran = []
+
+  def write(i: int, batch, met: dict, _trace) -> None:
+    c = todo[i]
+    lane = 0
+    for k in labels:
+      rows = [results_lib.row_cells(p, met, lane + j) for j, p in enumerate(part[c][k])]
+      lane += len(part[c][k])
+      if c not in done[k]:
+        _append_rows(Path(outs[k]) / "results.csv", columns, rows)
+    ran.append(c)
+
+  calls = (batches_lib.make(scene, [p for k in labels for p in part[c][k]], len(labels) * size,
+                            first.source) for c in todo)
+  lanes = sum(len(v) for c in todo for v in part[c].values())
+  with progress_lib.Progress(max(lanes, 1), unit="instances", label="sweeps ",
+                             enabled=not quiet and bool(todo)) as bar:
+    if todo:
+      runner.run_batches(calls, on_batch=write,
+                         on_progress=lambda i, n, force: bar.update(n, force=force))
+  n_prog = runner.programs if runner is not None else 0
+  out_results = {}
+  for k in labels:
+    complete, summary = _finish(configs[k], Path(outs[k]), dim, True, n_prog)
+    out_results[k] = SweepResult(Path(outs[k]), tuple(c for c in ran if c not in done[k]),
+                                 tuple(sorted(done[k])), n_prog, complete, summary)
+  return out_results
 
 
 def main(args: argparse.Namespace) -> int:
