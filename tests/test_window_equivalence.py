@@ -272,3 +272,16 @@ def test_rate_criterion_bounds_the_change_rate_and_the_metric_quantiles():
   two = {k: v for k, v in as_probe.items()}
   two["shifts"] = ["shift+", "shift-"]
   assert not weq.passed_rate(two)
+
+
+def test_backend_table_gives_the_rate_verdict_where_its_meta_asks(tmp_path):
+  tables = _spread_tables(["timeout", "timeout", "error", "success", "success"])
+  for name, table in tables.items():
+    _write(tmp_path / f"{name}.csv", table)
+  data = ", ".join(f"{n}={n}.csv" for n in tables)
+  assert "passed_rate" not in weq.backend_table(tmp_path, {"data": data})
+  text = weq.backend_table(tmp_path, {"data": data, "criterion": "rate"})
+  cmp = weq.backend_compare(tables)
+  assert f"passed_rate`, registered 2026-12-25 before seed 27 ran; the verdict for this sample): {weq.rate_verdict(cmp)}." in text
+  assert "the verdict for this sample): **PASS**, the C backend changing 2 outcomes" not in text
+  assert text.count("| ct |") == 2 and "the probes' mean p50 / p90 / p99" in text

@@ -231,6 +231,22 @@ def passed_rate(cmp: dict) -> bool:
           and all(rate_quantiles_ok(cmp, m) for m in TOLERANCE))
 
 
+def rate_rows(cmp: dict) -> str:
+  """The rate criterion's metric table: per metric, C's percentiles of |C - MJX| against
+  the probes' mean and the bound (``RATE_MARGIN`` x that mean, or the tolerance)."""
+  q = cmp["quantiles"]
+  head = " / ".join(f"p{x}" for x in ROUTE_QUANTILES)
+  lines = [f"| metric | C backend {head} | the probes' mean {head} | bound {head} | within |",
+           "|---|---:|---:|---:|---|"]
+  for m in TOLERANCE:
+    mean = [float(np.mean([q[s][m][i] for s in cmp["shifts"]])) for i in range(len(ROUTE_QUANTILES))]
+    bound = [max(RATE_MARGIN * v, TOLERANCE[m]) for v in mean]
+    cells = [" / ".join(f"{v:.3g}" for v in vals) for vals in (q["window"][m], mean, bound)]
+    lines.append(f"| {m} | " + " | ".join(cells)
+                 + f" | {'ok' if rate_quantiles_ok(cmp, m) else 'EXCEEDED'} |")
+  return "\n".join(lines)
+
+
 def rate_verdict(cmp: dict) -> str:
   """The verdict of ``passed_rate`` with its counts and bound (the report's line)."""
   bound = rate_bound(len(cmp["window_differs"]), cmp["shift_counts"])
@@ -554,10 +570,16 @@ def backend_table(root: Path, meta) -> str:
             + (f", with {shifts[0]} standing in for both shifts "
                f"({meta.get('missing', 'the other is missing')})" if len(shifts) == 1 else "")
             + "."]
+  rate = meta.get("criterion") == "rate"
   if has_spread(cmp):
     lines[-1] += (" The spread criterion (`study.equivalence.passed_spread`, registered "
-                  "2026-12-25 before seed 26 ran; the verdict for this sample): "
-                  f"{spread_verdict(cmp)}.")
+                  "2026-12-25 before seed 26 ran"
+                  + ("" if rate else "; the verdict for this sample") + f"): {spread_verdict(cmp)}.")
+  if rate:
+    lines += ["", f"The rate criterion's metrics, over the {cmp['complete']} instances every "
+              "run completes and no probe changes:", "", rate_rows(cmp), "",
+              "The rate criterion (`study.equivalence.passed_rate`, registered 2026-12-25 "
+              f"before seed 27 ran; the verdict for this sample): {rate_verdict(cmp)}."]
   return "\n".join(lines)
 
 
