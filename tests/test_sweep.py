@@ -329,8 +329,13 @@ def test_sweeps_run_together_write_what_their_own_runs_write(ref, tmp_path):
   lo, hi = a.lateral
   b = dataclasses.replace(a, lateral=(lo + 1e-6, hi + 1e-6))
   outs = {"a": tmp_path / "a", "b": tmp_path / "b"}
+  # Sweep a was interrupted after its chunk 0 (the reference's rows 0-1): it resumes.
+  sweep.run(a, outs["a"], max_chunks=0)
+  ref_lines = _lines(result.out / "results.csv")
+  (outs["a"] / "results.csv").write_text("".join(ref_lines[:3]))
   got = sweep.run_together({"a": a, "b": b}, outs)
-  assert got["a"].complete and got["b"].complete and got["a"].ran_chunks == (0, 1, 2, 3, 4)
+  assert got["a"].complete and got["b"].complete and got["b"].ran_chunks == (0, 1, 2, 3, 4)
+  assert got["a"].ran_chunks == (1, 2, 3, 4) and got["a"].skipped_chunks == (0,)
   assert got["a"].programs == 1
 
   def rows(out, cfg):
