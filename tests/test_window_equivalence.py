@@ -219,11 +219,17 @@ def test_spread_criterion_holds_the_variant_to_the_largest_probe():
   assert not weq.passed_spread(cmp)
 
 
-def test_backend_table_gives_the_spread_verdict_with_four_probes(tmp_path):
+def _spread_folder(folder):
+  """The six runs of ``_spread_tables`` (C flipping instances 0 and 1) as results files in
+  ``folder``; returns (the tables, a documents' table ``data`` line naming them)."""
   tables = _spread_tables(["timeout", "timeout", "error", "success", "success"])
   for name, table in tables.items():
-    _write(tmp_path / f"{name}.csv", table)
-  data = ", ".join(f"{n}={n}.csv" for n in tables)
+    _write(folder / f"{name}.csv", table)
+  return tables, ", ".join(f"{n}={n}.csv" for n in tables)
+
+
+def test_backend_table_gives_the_spread_verdict_with_four_probes(tmp_path):
+  tables, data = _spread_folder(tmp_path)
   text = weq.backend_table(tmp_path, {"data": data})
   assert "| shift+half |" in text and "| shift-half |" in text
   assert "passed_spread" in text and "**PASS**, the C backend changing 2 outcomes" in text
@@ -275,10 +281,7 @@ def test_rate_criterion_bounds_the_change_rate_and_the_metric_quantiles():
 
 
 def test_backend_table_gives_the_rate_verdict_where_its_meta_asks(tmp_path):
-  tables = _spread_tables(["timeout", "timeout", "error", "success", "success"])
-  for name, table in tables.items():
-    _write(tmp_path / f"{name}.csv", table)
-  data = ", ".join(f"{n}={n}.csv" for n in tables)
+  tables, data = _spread_folder(tmp_path)
   assert "passed_rate" not in weq.backend_table(tmp_path, {"data": data})
   text = weq.backend_table(tmp_path, {"data": data, "criterion": "rate"})
   cmp = weq.backend_compare(tables)
