@@ -288,3 +288,24 @@ def test_backend_table_gives_the_rate_verdict_where_its_meta_asks(tmp_path):
   assert f"passed_rate`, registered 2026-12-25 before seed 27 ran; the verdict for this sample): {weq.rate_verdict(cmp)}." in text
   assert "the verdict for this sample): **PASS**, the C backend changing 2 outcomes" not in text
   assert text.count("| ct |") == 2 and "the probes' mean p50 / p90 / p99" in text
+
+
+def test_sensitivity_table_counts_one_engines_own_shift_changes_per_maze(tmp_path):
+  """``sensitivity_table`` (a description): the instances any shift changes, per maze
+  family, with the Wilson interval; a shift run of other instances is refused."""
+  ref = _table(["success", "timeout", "success", "error"], [1.0, 2.0, 3.0, 4.0])
+  ref["maze"] = np.array(["gen:5", "maze3", "maze3", "gen:7"])[::-1].copy()
+  plus = {k: v.copy() for k, v in ref.items()}
+  plus["outcome"][plus["index"] == 1] = "success"  # maze3's instance 1
+  minus = {k: v.copy() for k, v in ref.items()}
+  minus["outcome"][minus["index"] == 0] = "timeout"  # gen's instance 0
+  for name, table in (("ref", ref), ("plus", plus), ("minus", minus)):
+    _write(tmp_path / f"{name}.csv", table)
+  text = weq.sensitivity_table(tmp_path, {"data": "ref=ref.csv, shift+=plus.csv, shift-=minus.csv"})
+  assert "| shift+ | 1 | 3 | 0 | 1 |" in text and "| shift- | 1 | 1 | 2 | 1 |" in text
+  assert "| gen | 1 of 2 | 50.0 % (" in text and "| maze3 | 1 of 2 | 50.0 % (" in text
+  assert "| all | 2 of 4 | 50.0 % (15.0 %-85.0 %) |" in text
+  other = {k: v[:3] for k, v in ref.items()}
+  _write(tmp_path / "other.csv", other)
+  with pytest.raises(ValueError, match="shift- holds other instances"):
+    weq.sensitivity_table(tmp_path, {"data": "ref=ref.csv, shift-=other.csv"})

@@ -551,6 +551,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "tune-gradient-quality": _tune_compare("quality_kind"),
     "window-equivalence": _equivalence("runs_table"),
     "backend-equivalence": _equivalence("backend_table"),
+    "shift-sensitivity": _equivalence("sensitivity_table"),
 }
 
 

@@ -639,3 +639,42 @@ def runs_table(root: Path, meta) -> str:
             f"2026-12-25 for a fresh seed, so no evidence on data it was written after): "
             f"**{'PASS' if passed_routes(cmp) else 'FAIL'}**."]
   return "\n".join(lines)
+
+
+def sensitivity_table(root: Path, meta) -> str:
+  """docs/BENCHMARKS.md's table of one engine's own sensitivity to the start shifts (a
+  description, not a criterion): ``meta["data"]`` as ``ref=..., <shift>=...`` (results
+  .csv(.gz) of one sample, the shift runs that sample with every start moved). Per run its
+  outcomes and the outcomes changed against ``ref``; the instances any shift changes, as a
+  rate with its Wilson 95 % interval, in all and per maze family (``gen:<seed>`` as
+  ``gen``)."""
+  from mjx_explorer.study import stats, table_inputs  # noqa: PLC0415
+  paths = dict(table_inputs.labelled(root, meta))
+  shifts = [r for r in paths if r.startswith("shift")]
+  if "ref" not in paths or not shifts:
+    raise ValueError(f"{meta.get('name', 'sensitivity')}: data: give ref= and shift...= "
+                     "(results.csv or .csv.gz)")
+  t = {r: _sorted(results.read_table(paths[r])) for r in ("ref", *shifts)}
+  ref = t["ref"]
+  for r in shifts:
+    if not np.array_equal(ref["index"], t[r]["index"]):
+      raise ValueError(f"{meta.get('name', 'sensitivity')}: data: {r} holds other instances")
+  names = sorted({str(o) for v in t.values() for o in v["outcome"]})
+  lines = ["| run | " + " | ".join(names) + " | outcomes changed against ref |",
+           "|---|" + "---:|" * (len(names) + 1)]
+  for r in ("ref", *shifts):
+    counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
+    changed = "-" if r == "ref" else str(int(np.sum(t[r]["outcome"] != ref["outcome"])))
+    lines.append(f"| {r} | {counts} | {changed} |")
+  changed = np.any([ref["outcome"] != t[r]["outcome"] for r in shifts], axis=0)
+  family = np.array([str(m).split(":")[0] for m in ref["maze"]])
+
+  def rate(mask) -> str:
+    k, n = int(np.sum(changed & mask)), int(np.sum(mask))
+    lo, hi = stats.wilson(k, n)
+    return f"{k} of {n} | {k / max(n, 1):.1%} ({lo:.1%}-{hi:.1%})".replace("%", " %")
+
+  lines += ["", "| maze | instances any shift changes | rate (Wilson 95 %) |", "|---|---:|---:|"]
+  lines += [f"| {f} | {rate(family == f)} |" for f in dict.fromkeys(family)]
+  lines.append(f"| all | {rate(np.ones_like(changed))} |")
+  return "\n".join(lines)
