@@ -221,7 +221,7 @@ def passed_rate(cmp: dict) -> bool:
   Why: on 48 instances a rank (``passed_spread``: no more changes than the most-changing
   probe) cannot tell a variant as good as rounding from a worse one, and the two fresh seeds
   gave 5 changes in 96 against 1.2 per probe per 48, P about 0.09 under the probes' rate.
-  With some 25-50 changes per probe (the 1-2.5 % per probe of seeds 25-26 on 2048), this
+  With some 20-50 changes per probe (the 1-2.5 % per probe of seeds 25-26 on 2048), this
   test passes a variant exactly as good as a probe 90-99 % of the time and one that changes
   outcomes twice as often about 5 % of the time (simulated from Poisson counts). The
   quantiles replace the maxima, which over thousands of instances are each one route flip
