@@ -201,13 +201,23 @@ def rate_bound(changed: int, probe_counts: Sequence[int],
   return k * p / (1.0 - p)
 
 
-def rate_quantiles_ok(cmp: dict, metric: str) -> bool:
-  """Every quantile (``ROUTE_QUANTILES``) of |variant - reference| in ``metric`` at most
-  ``RATE_MARGIN`` times the probes' mean at that quantile, or the tolerance."""
+def probe_means(cmp: dict, metric: str) -> list[float]:
+  """Per quantile of ``ROUTE_QUANTILES``, the probes' mean of |probe - reference|."""
   q = cmp["quantiles"]
-  return all(v <= max(RATE_MARGIN * float(np.mean([q[s][metric][i] for s in cmp["shifts"]])),
-                      TOLERANCE[metric])
-             for i, v in enumerate(q["window"][metric]))
+  return [float(np.mean([q[s][metric][i] for s in cmp["shifts"]]))
+          for i in range(len(ROUTE_QUANTILES))]
+
+
+def rate_bounds(cmp: dict, metric: str) -> list[float]:
+  """Per quantile, what ``passed_rate`` allows the variant: ``RATE_MARGIN`` times the probes'
+  mean, or the tolerance."""
+  return [max(RATE_MARGIN * v, TOLERANCE[metric]) for v in probe_means(cmp, metric)]
+
+
+def rate_quantiles_ok(cmp: dict, metric: str) -> bool:
+  """Every quantile (``ROUTE_QUANTILES``) of |variant - reference| in ``metric`` within
+  ``rate_bounds``."""
+  return all(v <= b for v, b in zip(cmp["quantiles"]["window"][metric], rate_bounds(cmp, metric)))
 
 
 def passed_rate(cmp: dict) -> bool:
@@ -234,14 +244,12 @@ def passed_rate(cmp: dict) -> bool:
 def rate_rows(cmp: dict) -> str:
   """The rate criterion's metric table: per metric, C's percentiles of |C - MJX| against
   the probes' mean and the bound (``RATE_MARGIN`` x that mean, or the tolerance)."""
-  q = cmp["quantiles"]
   head = " / ".join(f"p{x}" for x in ROUTE_QUANTILES)
   lines = [f"| metric | C backend {head} | the probes' mean {head} | bound {head} | within |",
            "|---|---:|---:|---:|---|"]
   for m in TOLERANCE:
-    mean = [float(np.mean([q[s][m][i] for s in cmp["shifts"]])) for i in range(len(ROUTE_QUANTILES))]
-    bound = [max(RATE_MARGIN * v, TOLERANCE[m]) for v in mean]
-    cells = [" / ".join(f"{v:.3g}" for v in vals) for vals in (q["window"][m], mean, bound)]
+    cells = [" / ".join(f"{v:.3g}" for v in vals)
+             for vals in (cmp["quantiles"]["window"][m], probe_means(cmp, m), rate_bounds(cmp, m))]
     lines.append(f"| {m} | " + " | ".join(cells)
                  + f" | {'ok' if rate_quantiles_ok(cmp, m) else 'EXCEEDED'} |")
   return "\n".join(lines)
@@ -537,6 +545,19 @@ def _tables_of(root: Path, meta, pair: tuple[str, str], kind: str) -> tuple[dict
   return tables, shifts
 
 
+def outcome_rows(t: dict, runs: Sequence[str], ref: str, ref_name: str) -> list[str]:
+  """A documents' table of each run's outcome counts and of the outcomes it changes against
+  run ``ref`` (named ``ref_name`` in the header); ``t``: the runs' sorted results tables."""
+  names = sorted({str(o) for v in t.values() for o in v["outcome"]})
+  lines = ["| run | " + " | ".join(names) + f" | outcomes changed against {ref_name} |",
+           "|---|" + "---:|" * (len(names) + 1)]
+  for r in runs:
+    counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
+    changed = "-" if r == ref else str(int(np.sum(t[r]["outcome"] != t[ref]["outcome"])))
+    lines.append(f"| {r} | {counts} | {changed} |")
+  return lines
+
+
 def backend_table(root: Path, meta) -> str:
   """docs/BENCHMARKS.md's table of the C backend's equivalence sweep from its committed
   results.csv(.gz), ``meta["data"]`` as ``mjx=..., c=..., shift+=..., shift-=...`` (where one
@@ -549,13 +570,7 @@ def backend_table(root: Path, meta) -> str:
   runs = ["mjx", "c", *shifts]
   cmp = backend_compare(tables)
   t = {k: _sorted(v) for k, v in tables.items()}
-  names = sorted({str(o) for v in t.values() for o in v["outcome"]})
-  lines = ["| run | " + " | ".join(names) + " | outcomes changed against MJX |",
-           "|---|" + "---:|" * (len(names) + 1)]
-  for r in runs:
-    counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
-    changed = "-" if r == "mjx" else str(int(np.sum(t[r]["outcome"] != t["mjx"]["outcome"])))
-    lines.append(f"| {r} | {counts} | {changed} |")
+  lines = outcome_rows(t, runs, "mjx", "MJX")
   lines += ["", f"Rounding-sensitive instances (MJX's outcome changes under a shift): "
             f"{len(cmp['sensitive'])}; the C backend changes {len(cmp['window_differs'])}, "
             f"{len(cmp['robust_differs'])} of them on instances no shift changes.", "",
@@ -659,13 +674,7 @@ def sensitivity_table(root: Path, meta) -> str:
   for r in shifts:
     if not np.array_equal(ref["index"], t[r]["index"]):
       raise ValueError(f"{meta.get('name', 'sensitivity')}: data: {r} holds other instances")
-  names = sorted({str(o) for v in t.values() for o in v["outcome"]})
-  lines = ["| run | " + " | ".join(names) + " | outcomes changed against ref |",
-           "|---|" + "---:|" * (len(names) + 1)]
-  for r in ("ref", *shifts):
-    counts = " | ".join(str(int(np.sum(t[r]["outcome"] == o))) for o in names)
-    changed = "-" if r == "ref" else str(int(np.sum(t[r]["outcome"] != ref["outcome"])))
-    lines.append(f"| {r} | {counts} | {changed} |")
+  lines = outcome_rows(t, ["ref", *shifts], "ref", "ref")
   changed = np.any([ref["outcome"] != t[r]["outcome"] for r in shifts], axis=0)
   family = np.array([str(m).split(":")[0] for m in ref["maze"]])
 
