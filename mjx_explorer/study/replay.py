@@ -9,10 +9,10 @@ import numpy as np
 
 from mjx_explorer import params as params_lib
 from mjx_explorer.user_input import UserError
-from mjx_explorer.loop import rollout as rollout_lib
 from mjx_explorer.study import batches as batches_lib
 from mjx_explorer.study import instances as instances_lib
 from mjx_explorer.study import results as results_lib
+from mjx_explorer.study import sweep as sweep_lib
 from mjx_explorer.loop import runner as runner_lib
 from mjx_explorer.study.configs import WORLD_KEYS, SweepConfig, parse_sweep
 from mjx_explorer.world import scene as scene_lib
@@ -105,8 +105,7 @@ def run_replay(rep: Replay, trace_every: int = 20, progress: bool = False):
   width the replay is bitwise the sweep's row (same backend and device count: the lanes
   are sharded over the devices as the sweep's were); it costs one chunk's compute.
   """
-  cfg = rollout_lib.RolloutConfig(scene=rep.scene, duration=rep.config.duration,
-                                  trace_every=trace_every, planner=rep.config.planner,
-                                  backend=rep.config.backend)
+  cfg = dataclasses.replace(sweep_lib.rollout_config(rep.config, rep.scene),
+                            trace_every=trace_every)
   batch = batches_lib.make(rep.scene, [rep.planned], rep.config.chunk, rep.config.source)
   return runner_lib.runner_for(cfg).run_batch(batch, progress="replay " if progress else False)

@@ -237,6 +237,12 @@ def _has_rows(out: Path, dim: int = 2) -> bool:
     return True  # a file this start did not write: leave it
 
 
+def rollout_config(config: SweepConfig, scene) -> rollout_lib.RolloutConfig:
+  """The rollout a sweep's chunks run (``run`` and ``run_together``)."""
+  return rollout_lib.RolloutConfig(scene=scene, duration=config.duration,
+                                   planner=config.planner, backend=config.backend)
+
+
 def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: bool,
          max_chunks: int | None, on_chunk: Callable[[int], None] | None) -> SweepResult:
   quiet = quiet or not primary
@@ -256,9 +262,7 @@ def _run(config: SweepConfig, out: Path, planned, scene, primary: bool, quiet: b
           f"backend {config.backend}, "
           f"{config.duration:g} s; {len(done)} chunk(s) already done; "
           f"{sharding.mesh().size} device(s) -> {out}", file=sys.stderr)
-  cfg = rollout_lib.RolloutConfig(scene=scene, duration=config.duration, planner=config.planner,
-                                  backend=config.backend)
-  runner = runner_lib.runner_for(cfg) if todo else None
+  runner = runner_lib.runner_for(rollout_config(config, scene)) if todo else None
   ran = []
   start = time.perf_counter()
 
@@ -368,9 +372,7 @@ def run_together(configs: dict[str, SweepConfig], outs: dict[str, Path],
     print(f"sweeps {', '.join(labels)} together: {first.instances} instances each in "
           f"{len(todo)} call(s) of {len(labels)} x {size} lanes; backend {first.backend}",
           file=sys.stderr)
-  cfg = rollout_lib.RolloutConfig(scene=scene, duration=first.duration, planner=first.planner,
-                                  backend=first.backend)
-  runner = runner_lib.runner_for(cfg) if todo else None
+  runner = runner_lib.runner_for(rollout_config(first, scene)) if todo else None
   ran = []
 
   def write(i: int, batch, met: dict, _trace) -> None:
