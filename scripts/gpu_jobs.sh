@@ -70,11 +70,15 @@ for job in "$@"; do
     # Issue 25 at GPU scale (2048 instances, registered before it ran): the five MJX runs (MJX
     # and its four start-shift probes) as one batch per chunk (--together), written as each
     # chunk finishes; the C run is on the CPU (the config's header). BEQ_FROM=DIR restores
-    # the run folders of an earlier call (DIR/<run>/...) to resume them.
+    # the run folders of an earlier call (DIR/<run>/...) to resume them. Session 17 (one H200):
+    # one chunk of 5 x 1024 lanes did not finish in 525 s, so the runs go in chunks of
+    # BEQ_CHUNK (256: 5 x 256 lanes a call of the card) and the progress line shows the rate;
+    # a resumed folder needs the chunk it was started with.
     backend_eq_gpu) [ -n "${BEQ_FROM:-}" ] && mkdir -p "$OUT/beq_gpu" && cp -r "$BEQ_FROM"/. "$OUT/beq_gpu/"
              timeout "${BEQ_LIMIT:-540}" python3 scripts/backend_equivalence.py \
                "${BEQ_CONFIG:-examples/backend_equivalence_panda_elliptic_seed27_gpu.toml}" --rate --together \
-               --runs ${BEQ_RUNS:-mjx shift+ shift- shift+half shift-half} --out "$OUT/beq_gpu";
+               --chunk "${BEQ_CHUNK:-256}" --runs ${BEQ_RUNS:-mjx shift+ shift- shift+half shift-half} \
+               --out "$OUT/beq_gpu";
              for r in mjx shift+ shift- shift+half shift-half; do [ -f "$OUT/beq_gpu/$r/results.csv" ] &&
                gzip -nc "$OUT/beq_gpu/$r/results.csv" > "$OUT/beq_gpu_${r/+/_plus}.results.csv.gz"; done
              tar czf "$OUT/beq_gpu.tgz" -C "$OUT" beq_gpu && rm -rf "$OUT/beq_gpu" ;;

@@ -2,11 +2,17 @@
 backend_equivalence.py are its entry points) on hand-made tables: the window is held to the
 full scene's own 1 um sensitivity, and overflows always fail."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
 import one_line
+from mjx_explorer.study import configs, sweep
 from mjx_explorer.study import equivalence as weq
+
+SEED27 = str(pathlib.Path(__file__).parents[1] / "examples"
+             / "backend_equivalence_panda_elliptic_seed27_gpu.toml")
 
 
 def _table(outcomes, ct, overflow=0):
@@ -92,6 +98,26 @@ def test_the_backend_study_compares_c_as_the_variant_of_mjx():
 ])
 def test_bad_input_is_one_line_naming_it(main, argv, flag, capsys):
   one_line.assert_one_line(main, argv, flag, capsys)
+
+
+def test_bad_chunk_is_one_line_and_writes_nothing(tmp_path, capsys):
+  out = tmp_path / "beq"
+  one_line.assert_one_line(weq.backend_main, [SEED27, "--chunk", "0", "--out", str(out)],
+                           "--chunk", capsys)
+  assert not out.exists()
+
+
+def test_chunk_flag_rechunks_every_run_and_keeps_its_instances():
+  """``--chunk`` (``chunked``): the batch size of every run changes, its instances do not."""
+  base = configs.load_sweep(SEED27)
+  variants = {"mjx": base, **weq.shifted(base, 1e-6, weq.SPREAD_SHIFTS, backend="mjx")}
+  got = weq.chunked(variants, 256)
+  assert set(got) == set(variants) and {v.chunk for v in got.values()} == {256}
+  assert {v.n_chunks for v in got.values()} == {8} and base.chunk == 1024
+  for k in ("mjx", "shift-half"):
+    a, b = sweep.plan(variants[k]), sweep.plan(got[k])
+    assert [(p.instance, p.params, p.cell) for p in a] == [(p.instance, p.params, p.cell) for p in b]
+  assert weq.chunked({"mjx": base}, 10 ** 6)["mjx"].chunk == base.instances
 
 
 @pytest.mark.parametrize("main", [weq.window_main, weq.backend_main])

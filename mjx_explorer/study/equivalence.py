@@ -398,6 +398,20 @@ def shifted(base, shift: float, multiples: dict | None = None, **fields) -> dict
           for label, m in multiples.items()}
 
 
+def chunked(variants: dict, chunk: int) -> dict:
+  """``variants`` with ``chunk`` instances per compiled batch (``--chunk``): an execution
+  detail, since an instance's draws do not depend on the chunking
+  (``tests/test_sweep.py::test_instances_do_not_depend_on_chunking``), so a GPU call can
+  finish a chunk within its time limit. Folders run with one chunk resume only with it.
+
+  Raises:
+    UserError: ``--chunk: give a positive count``.
+  """
+  if chunk < 1:
+    raise UserError("--chunk: give a positive count")
+  return {k: dataclasses.replace(v, chunk=min(chunk, v.instances)) for k, v in variants.items()}
+
+
 def chosen_runs(asked: Sequence[str] | None, known: Sequence[str]) -> list[str]:
   """The runs ``--runs`` asks for, in ``known``'s order (all of them when not given).
 
@@ -452,13 +466,16 @@ def cmd_backend(args) -> int:
       "c": dataclasses.replace(base, window=0, backend="c"),
       **shifted(base, args.shift, SPREAD_SHIFTS if args.spread else None, backend="mjx"),
   }
+  if args.chunk is not None:
+    variants = chunked(variants, args.chunk)
   together = [r for r in runs if r != "c"] if args.together else []
   seconds = run_variants(variants, [r for r in runs if r not in together], out, base.instances)
   if together:
     t0 = time.time()
     print(f"{', '.join(together)} together: {len(together)} x {base.instances} instances",
           flush=True)
-    sweep.run_together({r: variants[r] for r in together}, {r: out / r for r in together})
+    sweep.run_together({r: variants[r] for r in together}, {r: out / r for r in together},
+                       quiet=False)
     seconds[" + ".join(together) + " (one batch)"] = time.time() - t0
     print(f"  {time.time() - t0:.0f} s", flush=True)
   if not all_complete(out, known):
@@ -503,6 +520,10 @@ def backend_parser(prog: str = "backend_equivalence.py") -> entry.Parser:
   p.add_argument("--together", action="store_true",
                  help="run the MJX runs asked for as one batch (sweep.run_together: a GPU "
                       "call for all of them); C on its own")
+  p.add_argument("--chunk", type=int, default=None, metavar="N",
+                 help="instances per compiled batch of the runs run now (default: the "
+                      "config's); the instances do not depend on it, a folder resumes only "
+                      "with the chunk it was started with")
   p.add_argument("--runs", nargs="+", default=None, metavar="RUN",
                  help="run only these of mjx, c, shift+, shift- (with --spread also "
                       "shift+half, shift-half; two processes on two cores, or a GPU call at "
