@@ -139,3 +139,22 @@ def test_job_log_rows_are_the_logs_timing_lines(tmp_path):
   (tmp_path / "call.log").write_text("GPU\nno timings\n")
   with pytest.raises(ValueError, match="no '== JOB"):
     doc_tables.bench_job_log(tmp_path, meta)
+
+
+def test_scene_cost_table_reads_its_json(tmp_path):
+  """The scene-cost kind: one row per scene from its JSON, and the split's line only where
+  the JSON has one."""
+  scene = {"contact_slots": 10, "by_bodies": {"peg - world": 10}, "constraint_rows": 31,
+           "nv": 7, "kb_per_step": 1234.4, "mflop_per_step": 0.5}
+  data = {"with_clutter_slots": {**scene, "contact_slots": 42}, "without_clutter_slots": scene}
+  (tmp_path / "docs").mkdir()
+  (tmp_path / "docs" / "c.json").write_text(json.dumps(data))
+  meta = {"name": "t", "kind": "scene-cost", "data": "docs/c.json"}
+  text = doc_tables.scene_cost(tmp_path, meta)
+  assert "| the sample's (clutter slots) | 42 | peg - world 10 | 31 | 7 | 1,234 | 0.50 |" in text
+  assert "| without the clutter slots | 10 |" in text and "2 s in both" not in text
+  data["split"] = {"instances": ["maze1"], "outcomes_equal": False,
+                   "seconds_with_compile": {"clutter slots": 9.0, "none": 4.0},
+                   "max_abs_difference": {"dx_max": 1e-6, "f_avg": 0.5, "f_peak_true": 2.0}}
+  (tmp_path / "docs" / "c.json").write_text(json.dumps(data))
+  assert "outcomes differ" in doc_tables.scene_cost(tmp_path, meta)

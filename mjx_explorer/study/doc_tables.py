@@ -457,6 +457,32 @@ def bench_c_summary(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+def scene_cost(root: Path, meta: Mapping) -> str:
+  """What one MJX step of a sweep's scene holds and costs (docs/bench/beq_seed27/scene_cost.py):
+  per scene its contact slots by the bodies that own them, its constraint rows and XLA's cost
+  model of one instance's ``mjx.step``; with ``split``, the rollout without the clutter slots
+  against the one with them."""
+  data = inputs.read_json(inputs.paths(root, meta)[0])
+  lines = ["| scene | contact slots | by bodies | constraint rows | nv | XLA KB / step | "
+           "Mflop / step |", "|---|---:|---|---:|---:|---:|---:|"]
+  for key, label in (("with_clutter_slots", "the sample's (clutter slots)"),
+                     ("without_clutter_slots", "without the clutter slots")):
+    s = data[key]
+    bodies = ", ".join(f"{k} {v}" for k, v in s["by_bodies"].items())
+    lines.append(f"| {label} | {s['contact_slots']} | {bodies} | {s['constraint_rows']} | "
+                 f"{s['nv']} | {s['kb_per_step']:,.0f} | {s['mflop_per_step']:.2f} |")
+  split = data.get("split")
+  if split:
+    diff = split["max_abs_difference"]
+    secs = split["seconds_with_compile"]
+    lines += ["", f"The same {len(split['instances'])} non-cluttered instances over 2 s in both "
+              f"scenes: outcomes {'equal' if split['outcomes_equal'] else 'differ'}; largest "
+              f"differences dx_max {diff['dx_max']:.2g} m, F_avg {diff['f_avg']:.2g} N, "
+              f"true peak force {diff['f_peak_true']:.3g} N; {secs['clutter slots']:.0f} "
+              f"against {secs['none']:.0f} s, compile included."]
+  return "\n".join(lines)
+
+
 def backend_diverge(root: Path, meta: Mapping) -> str:
   """One instance on both engines (scripts/backend_diverge.py --json, ``meta["data"]`` as
   ``label=run.json, ...``): each engine's outcome, when the two TCP paths first part by
@@ -538,6 +564,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "bench-settle": bench_settle,
     "bench-c-summary": bench_c_summary,
     "backend-diverge": backend_diverge,
+    "scene-cost": scene_cost,
     "fidelity-candidates": _fidelity("candidates_kind"),
     "fidelity-effects": _fidelity("effects_kind"),
     "sweep-effects": _fidelity("sweep_effects"),
