@@ -48,3 +48,47 @@ def test_report_shows_the_donated_bytes_beside_bare():
   assert "| 40 capsule | 16 | 416.8 | 454.2 | 1.090 | - | - |" in text
   del row["explorer"]["xla_cost_donated"]
   assert "donated" not in bench_report.table([row], gpu=False)
+
+
+def test_launched_ops_count_the_loop_bodies_not_the_entry():
+  """``bench_measure.launched_ops``: a second unfused operation in a loop body adds to the
+  count, the same operation outside any loop does not (the entry runs once per call)."""
+  import jax
+  import jax.numpy as jnp
+  from mjx_explorer.study import bench_measure
+
+  def loop(n_sorts, outside=0):
+    def body(_, x):
+      for _ in range(n_sorts):
+        x = jnp.sort(x[::-1]) * 1.5
+      return x
+
+    def f(x):
+      for _ in range(outside):
+        x = jnp.sort(x[::-1])
+      return jax.lax.fori_loop(0, 3, body, x)
+    return bench_measure.launched_ops(jax.jit(f).lower(jnp.arange(8.0)).compile())
+
+  one, two = loop(1), loop(2)
+  assert 0 < one < two
+  assert loop(1, outside=2) == one
+  assert bench_measure.launched_ops(jax.jit(jnp.sort).lower(jnp.arange(8.0)).compile()) == 0
+
+
+def test_profile_table_shows_launched_ops_only_where_measured():
+  from mjx_explorer.study import bench_report
+
+  def entry(rate, ops=None):
+    e = {"env_steps_per_s": rate, "best_env_steps_per_cpu_s": rate, "times_s": [1.0],
+         "compile_s": 1.0, "xla_cost": {}, "history_copies": None}
+    return e if ops is None else {**e, "launched_ops": ops}
+
+  def table(ops):
+    p = {"batch": 4, "wall_geom": "capsule", "steps": 10, "on_gpu": False,
+         "bare": entry(2e4, 300 if ops else None),
+         "variants": [{**entry(1e4, 530 if ops else None), "variant": "full explorer", "what": "x"}]}
+    return bench_report.profile_table(p)
+
+  assert "ops / step" not in table(False)
+  with_ops = table(True)
+  assert "| copies | ops / step |" in with_ops and "| - | 530 | 1.0 |" in with_ops

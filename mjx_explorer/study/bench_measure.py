@@ -100,6 +100,42 @@ def history_copies(compiled) -> dict | None:
   return counts
 
 
+_TRIVIAL_OPS = frozenset({"parameter", "constant", "get-tuple-element", "tuple", "bitcast",
+                          "while", "conditional", "call", "after-all"})
+_COMPUTATION = re.compile(r"^(?:ENTRY )?%?([\w.\-]+) ")
+_INSTRUCTION = re.compile(r"^\s+(?:ROOT )?%?[\w.\-]+ = .+? ([a-z][a-z\-]*)\(")
+_LAUNCHING = re.compile(r"(?:body|condition|true_computation|false_computation)=%?([\w.\-]+)")
+
+
+def launched_ops(compiled) -> int | None:
+  """Operations the compiled program launches per pass through its loops: the instructions
+  of every loop body, loop condition and branch (each a kernel on a GPU, a thunk on the
+  CPU; a fusion counts once), less the bookkeeping ones (parameters, tuples, bitcasts, the
+  loops themselves). The entry computation (run once per call) is left out, and each body
+  counts once whatever its trip count. Where a step is bound by launches, not by bytes,
+  its time follows this count."""
+  try:
+    text = compiled.as_text()
+  except Exception:  # noqa: BLE001
+    return None
+  ops: dict[str, list[str]] = {}
+  current, launching = None, set()
+  for line in text.splitlines():
+    if line and not line[0].isspace() and line.rstrip().endswith("{"):
+      current = _COMPUTATION.match(line).group(1)
+      ops[current] = []
+      continue
+    if current is None:
+      continue
+    launching.update(_LAUNCHING.findall(line))
+    for group in re.findall(r"branch_computations=\{([^}]*)\}", line):
+      launching.update(x.strip().lstrip("%") for x in group.split(","))
+    m = _INSTRUCTION.match(line)
+    if m:
+      ops[current].append(m.group(1))
+  return sum(op not in _TRIVIAL_OPS for c in launching for op in ops.get(c, ()))
+
+
 def compile_program(program: Callable, args: tuple) -> dict:
   """Lowers and compiles; the compile time and the program's XLA buffer sizes."""
   t0 = time.perf_counter()
@@ -107,7 +143,7 @@ def compile_program(program: Callable, args: tuple) -> dict:
   compile_s = time.perf_counter() - t0
   return {"compiled": compiled, "args": args, "compile_s": compile_s,
           "xla_bytes": xla_bytes(compiled), "xla_cost": xla_cost(compiled),
-          "history_copies": history_copies(compiled)}
+          "history_copies": history_copies(compiled), "launched_ops": launched_ops(compiled)}
 
 
 def measure(programs: Sequence[tuple[Callable, tuple]], env_steps: int,
@@ -140,6 +176,6 @@ def measure(programs: Sequence[tuple[Callable, tuple]], env_steps: int,
                     "env_steps_per_cpu_s": env_steps / statistics.median(e["cpu_s"]),
                     "best_env_steps_per_cpu_s": env_steps / min(e["cpu_s"]),
                     "xla_bytes": e["xla_bytes"], "xla_cost": e["xla_cost"],
-                    "history_copies": e["history_copies"],
+                    "history_copies": e["history_copies"], "launched_ops": e["launched_ops"],
                     "peak_bytes": e["peak_bytes"], "out": out})
   return results

@@ -148,6 +148,11 @@ def _kb(r: dict, batch: int) -> str:
   return "-" if kb is None else f"{kb:,.0f}"
 
 
+def _ops(r: dict) -> str:
+  n = r.get("launched_ops")
+  return "-" if n is None else str(n)
+
+
 def profile_table(p: dict) -> str:
   """The profile as markdown: each variant's rate and the time it saves per env-step.
 
@@ -159,6 +164,7 @@ def profile_table(p: dict) -> str:
   bare_us = 1e6 / p["bare"][key]
   full_us = 1e6 / p["variants"][0][key]
   gap = full_us - bare_us
+  ops = any(r.get("launched_ops") is not None for r in [p["bare"], *p["variants"]])
   lines = [
       f"Explorer variants at batch {p['batch']}, {p['wall_geom']} walls, {p['steps']} steps "
       f"per call, {len(p['bare']['times_s'])} rounds timed interleaved with the bare MJX step "
@@ -170,13 +176,17 @@ def profile_table(p: dict) -> str:
       "'KB / step' is XLA's cost model of the compiled program (bytes accessed by one loop "
       "iteration, per instance): exact, unaffected by other load. 'copies' counts full "
       "copies of the (B, L, 2) position history inside the step loop of the compiled "
-      "program.",
+      "program." + (" 'ops / step' counts the operations its loops launch per pass "
+                    "(`bench_measure.launched_ops`: kernels on a GPU, thunks on the CPU; each "
+                    "loop body once)." if ops else ""),
       "",
       f"| variant | env-steps/s (wall, median) | vs bare | us / env-step | saves (us) "
-      "| share of gap | KB / step | copies | compile (s) | what is stubbed |",
-      "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+      "| share of gap | KB / step | copies |" + (" ops / step |" if ops else "")
+      + " compile (s) | what is stubbed |",
+      "|---|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if ops else "") + "---:|---|",
       f"| bare MJX step | {rate(p['bare']['env_steps_per_s'])} | 1.00 | {bare_us:.2f} | - | - "
-      f"| {_kb(p['bare'], p['batch'])} | {_copies(p['bare'])} | {p['bare']['compile_s']:.1f} "
+      f"| {_kb(p['bare'], p['batch'])} | {_copies(p['bare'])} |"
+      + (f" {_ops(p['bare'])} |" if ops else "") + f" {p['bare']['compile_s']:.1f} "
       "| (a): mjx.step only |"]
   for v in p["variants"]:
     us = 1e6 / v[key]
@@ -185,8 +195,8 @@ def profile_table(p: dict) -> str:
     saves = "-" if base else f"{full_us - us:.2f}"
     lines.append(f"| {v['variant']} | {rate(v['env_steps_per_s'])} "
                  f"| {bare_us / us:.2f} | {us:.2f} "
-                 f"| {saves} | {share} | {_kb(v, p['batch'])} | {_copies(v)} "
-                 f"| {v['compile_s']:.1f} "
+                 f"| {saves} | {share} | {_kb(v, p['batch'])} | {_copies(v)} |"
+                 + (f" {_ops(v)} |" if ops else "") + f" {v['compile_s']:.1f} "
                  f"| {v['what']} |")
   return "\n".join(lines)
 
