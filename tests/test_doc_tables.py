@@ -158,3 +158,14 @@ def test_scene_cost_table_reads_its_json(tmp_path):
                    "max_abs_difference": {"dx_max": 1e-6, "f_avg": 0.5, "f_peak_true": 2.0}}
   (tmp_path / "docs" / "c.json").write_text(json.dumps(data))
   assert "outcomes differ" in doc_tables.scene_cost(tmp_path, meta)
+
+
+def test_launch_model_table_reads_its_json(tmp_path):
+  row = {"commit": "abc1234", "device": "NVIDIA H200", "batch": 16384,
+         "bare_env_steps_per_s": 8e6, "explorer_env_steps_per_s": 6e6, "time_ratio": 0.75,
+         "ops_bare": 600, "ops_explorer": 800, "ops_ratio": 0.75}
+  (tmp_path / "docs").mkdir()
+  (tmp_path / "docs" / "l.json").write_text(json.dumps({"rows": [row]}))
+  text = doc_tables.launch_model(tmp_path, {"name": "t", "kind": "launch-model",
+                                            "data": "docs/l.json"})
+  assert "| abc1234 | H200 | 16384 | 8.00 M | 6.00 M | 0.75 | 600 / 800 | 0.75 |" in text

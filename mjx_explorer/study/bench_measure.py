@@ -118,6 +118,11 @@ def launched_ops(compiled) -> int | None:
     text = compiled.as_text()
   except Exception:  # noqa: BLE001
     return None
+  return launched_ops_of(text)
+
+
+def launched_ops_of(text: str) -> int:
+  """``launched_ops`` of a compiled program's HLO text (``compiled.as_text()``)."""
   ops: dict[str, list[str]] = {}
   current, launching = None, set()
   for line in text.splitlines():

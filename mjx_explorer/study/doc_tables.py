@@ -483,6 +483,22 @@ def scene_cost(root: Path, meta: Mapping) -> str:
   return "\n".join(lines)
 
 
+def launch_model(root: Path, meta: Mapping) -> str:
+  """The GPU's time ratio (explorer / bare) of each committed benchmark beside the ratio of
+  the launched operations of that commit's programs, CPU-compiled
+  (docs/bench/launch_model/launch_model.py)."""
+  data = inputs.read_json(inputs.paths(root, meta)[0])
+  lines = ["| code | card | batch | bare env-steps/s | explorer env-steps/s | explorer / bare, "
+           "time | launched ops per step: bare / explorer | bare / explorer, ops |",
+           "|---|---|---:|---:|---:|---:|---:|---:|"]
+  for r in data["rows"]:
+    lines.append(f"| {r['commit']} | {r['device'].replace('NVIDIA ', '')} | {r['batch']} | "
+                 f"{_rate_text(r['bare_env_steps_per_s'])} | "
+                 f"{_rate_text(r['explorer_env_steps_per_s'])} | {r['time_ratio']:.2f} | "
+                 f"{r['ops_bare']} / {r['ops_explorer']} | {r['ops_ratio']:.2f} |")
+  return "\n".join(lines)
+
+
 def backend_diverge(root: Path, meta: Mapping) -> str:
   """One instance on both engines (scripts/backend_diverge.py --json, ``meta["data"]`` as
   ``label=run.json, ...``): each engine's outcome, when the two TCP paths first part by
@@ -565,6 +581,7 @@ KINDS: dict[str, Callable[[Path, Mapping], str]] = {
     "bench-c-summary": bench_c_summary,
     "backend-diverge": backend_diverge,
     "scene-cost": scene_cost,
+    "launch-model": launch_model,
     "fidelity-candidates": _fidelity("candidates_kind"),
     "fidelity-effects": _fidelity("effects_kind"),
     "sweep-effects": _fidelity("sweep_effects"),
