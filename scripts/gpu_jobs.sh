@@ -78,7 +78,7 @@ for job in "$@"; do
     # chunk finishes; the C run is on the CPU (the config's header). BEQ_FROM=DIR restores
     # the run folders of an earlier call (DIR/<run>/...) to resume them. Session 17 (one H200):
     # one chunk of 5 x 1024 lanes did not finish in 525 s, so the runs go in chunks of
-    # BEQ_CHUNK (256: 5 x 256 lanes a call of the card) and the progress line shows the rate;
+    # BEQ_CHUNK (256: batches of 5 x 256 lanes) and the progress line shows the rate;
     # a resumed folder needs the chunk it was started with.
     backend_eq_gpu) [ -n "${BEQ_FROM:-}" ] && mkdir -p "$OUT/beq_gpu" && cp -r "$BEQ_FROM"/. "$OUT/beq_gpu/"
              timeout "${BEQ_LIMIT:-540}" python3 scripts/backend_equivalence.py \
@@ -114,14 +114,14 @@ for job in "$@"; do
     compare) python3 scripts/census.py compare --seed "${COMPARE_SEED:-4242}" --robot panda \
                --batch "${COMPARE_BATCH:-2096}" --out "$OUT/compare_${COMPARE_SEED:-4242}" \
                > "$OUT/compare.log" 2>&1; tail -60 "$OUT/compare.log" ;;
+    # The estimators' gradient quality at tune_compare's points (docs/TUNING.md), on the first
+    # seed's training mazes, the scene's wall slots spanning every seed's (seeds 1 2: the scene
+    # of session 17's call); one point took 451 s on an H200, each point written as it finishes.
+    tune_quality) timeout "${TUNE_QUALITY_LIMIT:-520}" python3 scripts/tune_compare.py run \
+               examples/tune_compare_gpu.toml --seeds ${TUNE_QUALITY_SEEDS:-1 2} --methods \
+               --budget 12 --quality-pairs "${TUNE_QUALITY_PAIRS:-8}" --out "$OUT/tune_quality" ;;
     # Issue 24 (docs/FIDELITY.md): the Panda calibration, its validation, the ledger design.
     # Each writes into $OUT as it goes: a job cut short still brings its rows back.
-    # The estimators' gradient quality at tune_compare's points (docs/TUNING.md), on run seed
-    # TUNE_QUALITY_SEED's training mazes; one point took 451 s on an H200 (session 17), and each
-    # point's rows are written as it finishes.
-    tune_quality) timeout "${TUNE_QUALITY_LIMIT:-520}" python3 scripts/tune_compare.py run \
-               examples/tune_compare_gpu.toml --seeds "${TUNE_QUALITY_SEED:-1}" --methods \
-               --budget 12 --quality-pairs "${TUNE_QUALITY_PAIRS:-8}" --out "$OUT/tune_quality" ;;
     calibrate) timeout "${CALIBRATE_LIMIT:-300}" python3 -m mjx_explorer.cli calibrate \
                examples/calibrate_gpu.toml --out "$OUT/calibrate_gpu" ;;
     # One sweep per scene kind: the cluttered maze's clutter slots would slow a mixed batch.

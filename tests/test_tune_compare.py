@@ -160,3 +160,17 @@ def test_a_compare_runs_report_says_it_was_not_evaluated_instead_of_a_table_of_n
   assert "nan" not in skipped.lower()
   done = tune.report(base, result(ok, True))
   assert "Evaluated with the exact planner:" in done and "| held-out | tuned | 4 | 12.500 |" in done
+
+
+def test_a_run_with_no_method_and_no_quality_writes_its_meta_and_stops(tmp_path):
+  """``run --methods`` (none; gpu_jobs.sh tune_quality with --quality-pairs 0): the wall slots
+  come from the blend's configs of the seeds, nothing is tuned, the meta is written."""
+  import json
+  from mjx_explorer.study import tune_compare_run
+  out = tmp_path / "q"
+  assert tune_compare_run.main(["run", "examples/tune_compare_cpu.toml", "--methods",
+                                "--seeds", "1", "--n-train", "2", "--quality-pairs", "0",
+                                "--out", str(out)]) == 0
+  meta = json.loads((out / "meta.json").read_text())
+  assert meta["methods"] == [] and meta["seeds"] == [1]
+  assert not (out / "runs.csv.gz").exists() and not (out / "quality.csv.gz").exists()

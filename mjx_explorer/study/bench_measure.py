@@ -127,8 +127,10 @@ def launched_ops_of(text: str) -> int:
   current, launching = None, set()
   for line in text.splitlines():
     if line and not line[0].isspace() and line.rstrip().endswith("{"):
-      current = _COMPUTATION.match(line).group(1)
-      ops[current] = []
+      header = _COMPUTATION.match(line)
+      current = header.group(1) if header else None
+      if current is not None:
+        ops[current] = []
       continue
     if current is None:
       continue

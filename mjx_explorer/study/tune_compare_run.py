@@ -74,7 +74,10 @@ def cmd_run(args) -> int:
           "es_sigma": base.sigma, "es_population": 2 * base.population, "gamma": base.gamma,
           "delta": base.delta, "names": list(base.names)}
   tc.write_meta(out, meta)
-  configs = [tc.method_config(base, m, s, args.budget) for s in args.seeds for m in args.methods]
+  # The scene's wall slots span every seed's mazes; with no method (the quality alone) they
+  # are the blend's, which has the same mazes as any method of a seed.
+  configs = [tc.method_config(base, m, s, args.budget) for s in args.seeds
+             for m in (args.methods or ["blend"])]
   n_walls = tc.wall_slots(configs)
   if args.quality_pairs:
     tc.quality(tc.method_config(base, "blend", args.seeds[0], args.budget), tc.POINTS,
