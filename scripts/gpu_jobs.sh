@@ -116,10 +116,12 @@ for job in "$@"; do
                > "$OUT/compare.log" 2>&1; tail -60 "$OUT/compare.log" ;;
     # The estimators' gradient quality at tune_compare's points (docs/TUNING.md), on the first
     # seed's training mazes, the scene's wall slots spanning every seed's (seeds 1 2: the scene
-    # of session 17's call); one point took 451 s on an H200, each point written as it finishes.
+    # of session 17's call; the paper's point is done); one point took 451 s on an H200, so one
+    # call a point (TUNE_QUALITY_POINTS), each written as it finishes.
     tune_quality) timeout "${TUNE_QUALITY_LIMIT:-520}" python3 scripts/tune_compare.py run \
                examples/tune_compare_gpu.toml --seeds ${TUNE_QUALITY_SEEDS:-1 2} --methods \
-               --budget 12 --quality-pairs "${TUNE_QUALITY_PAIRS:-8}" --out "$OUT/tune_quality" ;;
+               --budget 12 --quality-pairs "${TUNE_QUALITY_PAIRS:-8}" \
+               --points ${TUNE_QUALITY_POINTS:-soft-low-thresholds stiff-high-thresholds} --out "$OUT/tune_quality" ;;
     # Issue 24 (docs/FIDELITY.md): the Panda calibration, its validation, the ledger design.
     # Each writes into $OUT as it goes: a job cut short still brings its rows back.
     calibrate) timeout "${CALIBRATE_LIMIT:-300}" python3 -m mjx_explorer.cli calibrate \

@@ -162,7 +162,7 @@ def test_a_compare_runs_report_says_it_was_not_evaluated_instead_of_a_table_of_n
   assert "Evaluated with the exact planner:" in done and "| held-out | tuned | 4 | 12.500 |" in done
 
 
-def test_a_run_with_no_method_and_no_quality_writes_its_meta_and_stops(tmp_path):
+def test_a_run_with_no_method_and_no_quality_writes_its_meta_and_stops(tmp_path, capsys):
   """``run --methods`` (none; gpu_jobs.sh tune_quality with --quality-pairs 0): the wall slots
   come from the blend's configs of the seeds, nothing is tuned, the meta is written."""
   import json
@@ -174,3 +174,30 @@ def test_a_run_with_no_method_and_no_quality_writes_its_meta_and_stops(tmp_path)
   meta = json.loads((out / "meta.json").read_text())
   assert meta["methods"] == [] and meta["seeds"] == [1]
   assert not (out / "runs.csv.gz").exists() and not (out / "quality.csv.gz").exists()
+  assert meta["quality_points"] == list(tc.POINTS)
+  one_line.assert_one_line(tune_compare_run.main, ["heldout", "examples/tune_compare_cpu.toml",
+                                                   "--out", str(out)], "methods", capsys)
+
+
+def test_quality_points_draw_what_the_run_of_all_points_draws(base, monkeypatch):
+  """``run --points``: a point's zeroth-order directions take their key from its place in
+  POINTS, not from its place among the points asked for."""
+  keys = []
+
+  class Tuner:
+    def __init__(self, *_):
+      pass
+
+    def pathwise(self, u):
+      return np.zeros(1), np.zeros((1, 4)), {"cut_steps": np.zeros(1)}
+
+    def zeroth_samples(self, u, key):
+      keys.append(key)
+      return np.zeros((1, 4)), np.zeros(2), None
+
+  monkeypatch.setattr(tc.tune, "Tuner", Tuner)
+  monkeypatch.setattr(tc, "write_csv", lambda *a: None)
+  last = list(tc.POINTS)[-1]
+  tc.quality(base, {last: tc.POINTS[last]}, 1, Path("x"), log=lambda *_: None)
+  tc.quality(base, dict(tc.POINTS), 1, Path("x"), log=lambda *_: None)
+  assert keys == [1000 + len(tc.POINTS) - 1, *range(1000, 1000 + len(tc.POINTS))]

@@ -162,7 +162,10 @@ def quality(base: tune.TuneConfig, points: Mapping[str, Mapping[str, float]], pa
                    "cut_steps": float(met["cut_steps"][i]),
                    **{f"grad_{k}": float(g1[i, a]) for a, k in enumerate(c.names)},
                    **{k: float(values[k]) for k in c.names}})
-    samples, j0, _ = tuner.zeroth_samples(u, 1000 + p_idx)
+    # The directions' key follows the point's place in POINTS, so a run of some points
+    # draws what the run of all of them draws for those points.
+    key = 1000 + (list(POINTS).index(name) if name in POINTS else p_idx)
+    samples, j0, _ = tuner.zeroth_samples(u, key)
     n = len(j1)
     samples = samples.reshape(pairs, n, d)
     j0 = j0.reshape(pairs, 2, n)

@@ -68,6 +68,7 @@ def cmd_run(args) -> int:
   t0 = time.perf_counter()
   meta = {"config": args.config, "n_train": args.n_train, "methods": args.methods, "seeds": args.seeds,
           "budget_episodes_per_instance": args.budget, "quality_pairs": args.quality_pairs,
+          "quality_points": args.points,
           "commit": _commit(), "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d"),
           "machine": _machine(), "command": args.command,
           "zeroth_pairs": base.zeroth_pairs, "zeroth_sigma": base.zeroth_sigma,
@@ -80,7 +81,8 @@ def cmd_run(args) -> int:
              for m in (args.methods or ["blend"])]
   n_walls = tc.wall_slots(configs)
   if args.quality_pairs:
-    tc.quality(tc.method_config(base, "blend", args.seeds[0], args.budget), tc.POINTS,
+    tc.quality(tc.method_config(base, "blend", args.seeds[0], args.budget),
+               {k: tc.POINTS[k] for k in tc.POINTS if k in args.points},
                args.quality_pairs, out, n_walls)
     meta["quality_wall_s"] = time.perf_counter() - t0
     tc.write_meta(out, meta)
@@ -95,6 +97,8 @@ def cmd_heldout(args) -> int:
   base = _base(args)
   out = Path(args.out)
   meta = read_meta(out)
+  if not meta["methods"]:
+    raise UserError(f"{out / 'meta.json'}: methods: none were run (a quality-only folder)")
   configs = [tc.method_config(base, m, s, meta["budget_episodes_per_instance"])
              for s in meta["seeds"] for m in meta["methods"]]
   t0 = time.perf_counter()
@@ -135,6 +139,8 @@ def build_parser(prog: str = "tune_compare.py") -> entry.Parser:
                  help="zeroth-order pairs per instance of the reference (0: no quality run)")
   r.add_argument("--n-train", type=int, default=0,
                  help="generated training mazes per seed (0: the config's train.n_generated)")
+  r.add_argument("--points", nargs="+", default=list(tc.POINTS), choices=list(tc.POINTS),
+                 help="the quality's parameter points (default: all, in this order)")
   r.add_argument("--out", required=True)
   r.set_defaults(func=cmd_run)
   h = sub.add_parser("heldout", help="the held-out evaluation of the runs a cut 'run' finished")
