@@ -82,14 +82,24 @@ def xla_cost(compiled) -> dict:
 _HISTORY_COPY = re.compile(r"=\s*f32\[(\d+),(\d+),2\]\{[^}]*\}\s+copy\(")
 
 
+def hlo_text(compiled) -> str | None:
+  """The compiled program's HLO text, or None where the backend gives none."""
+  try:
+    return compiled.as_text()
+  except Exception:  # noqa: BLE001
+    return None
+
+
 def history_copies(compiled) -> dict | None:
   """Full copies of (B, L >= 64, 2) float32 arrays (the planner's position history) in the
   compiled program: ``in_loop`` counts those outside the entry computation, i.e. done
   every step; ``once`` those in the entry computation."""
-  try:
-    text = compiled.as_text()
-  except Exception:  # noqa: BLE001
-    return None
+  text = hlo_text(compiled)
+  return None if text is None else history_copies_of(text)
+
+
+def history_copies_of(text: str) -> dict:
+  """``history_copies`` of a compiled program's HLO text."""
   counts, entry = {"in_loop": 0, "once": 0}, False
   for line in text.splitlines():
     if line and not line[0].isspace():
@@ -105,6 +115,7 @@ _TRIVIAL_OPS = frozenset({"parameter", "constant", "get-tuple-element", "tuple",
 _COMPUTATION = re.compile(r"^(?:ENTRY )?%?([\w.\-]+) ")
 _INSTRUCTION = re.compile(r"^\s+(?:ROOT )?%?[\w.\-]+ = .+? ([a-z][a-z\-]*)\(")
 _LAUNCHING = re.compile(r"(?:body|condition|true_computation|false_computation)=%?([\w.\-]+)")
+_BRANCHES = re.compile(r"branch_computations=\{([^}]*)\}")
 
 
 def launched_ops(compiled) -> int | None:
@@ -114,11 +125,8 @@ def launched_ops(compiled) -> int | None:
   loops themselves). The entry computation (run once per call) is left out, and each body
   counts once whatever its trip count. Where a step is bound by launches, not by bytes,
   its time follows this count."""
-  try:
-    text = compiled.as_text()
-  except Exception:  # noqa: BLE001
-    return None
-  return launched_ops_of(text)
+  text = hlo_text(compiled)
+  return None if text is None else launched_ops_of(text)
 
 
 def launched_ops_of(text: str) -> int:
@@ -135,7 +143,7 @@ def launched_ops_of(text: str) -> int:
     if current is None:
       continue
     launching.update(_LAUNCHING.findall(line))
-    for group in re.findall(r"branch_computations=\{([^}]*)\}", line):
+    for group in _BRANCHES.findall(line):
       launching.update(x.strip().lstrip("%") for x in group.split(","))
     m = _INSTRUCTION.match(line)
     if m:
@@ -148,9 +156,11 @@ def compile_program(program: Callable, args: tuple) -> dict:
   t0 = time.perf_counter()
   compiled = program.lower(*args).compile()
   compile_s = time.perf_counter() - t0
+  text = hlo_text(compiled)  # read once for both counts: a whole program's text is large
   return {"compiled": compiled, "args": args, "compile_s": compile_s,
           "xla_bytes": xla_bytes(compiled), "xla_cost": xla_cost(compiled),
-          "history_copies": history_copies(compiled), "launched_ops": launched_ops(compiled)}
+          "history_copies": None if text is None else history_copies_of(text),
+          "launched_ops": None if text is None else launched_ops_of(text)}
 
 
 def measure(programs: Sequence[tuple[Callable, tuple]], env_steps: int,

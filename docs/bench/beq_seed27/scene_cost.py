@@ -74,6 +74,7 @@ def main() -> None:
   scene = sweep.scene_config(cfg, sweep.plan(cfg))
   mm, m = scene_lib.model(scene), scene_lib.put_model(scene)
   bare = dataclasses.replace(scene, n_clutter=0)
+  bare_m = scene_lib.put_model(bare)
   out = {"config": CONFIG, "scene": repr(scene),
          "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                                   text=True).stdout.strip(),
@@ -81,8 +82,7 @@ def main() -> None:
          "machine": "the 2-core AMD EPYC (AVX-512)", "jax": jax.__version__,
          "mujoco": mujoco.__version__,
          "with_clutter_slots": {**slots(mm, m), **cost(m)},
-         "without_clutter_slots": {**slots(scene_lib.model(bare), scene_lib.put_model(bare)),
-                                   **cost(scene_lib.put_model(bare))}}
+         "without_clutter_slots": {**slots(scene_lib.model(bare), bare_m), **cost(bare_m)}}
   if "--split" in sys.argv:
     out["split"] = split(cfg, scene)
   (HERE / "scene_cost.json").write_text(json.dumps(out, indent=1) + "\n")
